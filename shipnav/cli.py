@@ -1,0 +1,44 @@
+"""The ``shipnav`` command: parse, call one library function, format its result.
+
+Each sub-command lives in :mod:`shipnav.commands` as a module with
+``add_parser(subparsers)`` (which sets ``func`` to its ``run(args) -> int``).
+Library errors (:class:`~shipnav.errors.ShipnavError`) become one line on stderr and
+a non-zero exit; Ctrl-C exits with 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from shipnav import __version__
+from shipnav.errors import ShipnavError
+
+COMMANDS = ("info",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="shipnav", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"shipnav {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"shipnav.commands.{name}").add_parser(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ShipnavError as exc:
+        print(f"shipnav {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"shipnav {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,412 @@
+"""Scenario configuration: frozen, documented, range-checked records.
+
+A scenario is a tree of frozen dataclasses (one per TOML table). Each field is declared
+with :func:`param`, which carries its documentation and its allowed range; ranges are
+checked when a section is constructed, so a config built in code is checked exactly as
+one loaded from TOML (:mod:`shipnav.io.scenario`). Units are in the field names.
+
+Defaults are the paper's numbers (PAPER.md "Numbers from the paper") where the paper
+gives one, and a Pelican-class vehicle otherwise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from shipnav.errors import ConfigError
+
+__all__ = [
+    "CameraConfig",
+    "ControlConfig",
+    "DatumConfig",
+    "DeckMotionConfig",
+    "EkfConfig",
+    "EstimatorConfig",
+    "FgoConfig",
+    "GpsConfig",
+    "ImuConfig",
+    "InitialConfig",
+    "InnerLoopConfig",
+    "MissionConfig",
+    "PadTagConfig",
+    "QuadrotorConfig",
+    "Scenario",
+    "ScenarioInfo",
+    "ShipConfig",
+    "TagConfig",
+    "TouchdownConfig",
+    "WindConfig",
+    "param",
+]
+
+
+def param(
+    default: Any,
+    doc: str,
+    *,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    length: int | None = None,
+) -> Any:
+    """A config field: its default, its documentation and its allowed range.
+
+    Ranges apply to numbers and element-wise to fixed-length vectors (``length``).
+    Mutable defaults (lists, sections) are given as zero-argument callables.
+    """
+    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "length": length}
+    if callable(default):
+        return field(default_factory=default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _range_text(meta: dict[str, Any]) -> str:
+    parts = []
+    if meta["gt"] is not None:
+        parts.append(f"> {meta['gt']}")
+    if meta["ge"] is not None:
+        parts.append(f">= {meta['ge']}")
+    if meta["lt"] is not None:
+        parts.append(f"< {meta['lt']}")
+    if meta["le"] is not None:
+        parts.append(f"<= {meta['le']}")
+    return " and ".join(parts)
+
+
+def _in_range(x: float, meta: dict[str, Any]) -> bool:
+    if not math.isfinite(x):
+        return False
+    return not (
+        (meta["gt"] is not None and not x > meta["gt"])
+        or (meta["ge"] is not None and not x >= meta["ge"])
+        or (meta["lt"] is not None and not x < meta["lt"])
+        or (meta["le"] is not None and not x <= meta["le"])
+    )
+
+
+class Section:
+    """Base of every config table: checks each field against its :func:`param` range."""
+
+    __slots__ = ()
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            meta = f.metadata
+            if not meta:
+                continue
+            value = getattr(self, f.name)
+            if meta["choices"] is not None and value not in meta["choices"]:
+                raise ConfigError(f"{f.name} must be one of {', '.join(meta['choices'])}; got {value!r}")
+            if meta["length"] is not None:
+                if len(value) != meta["length"]:
+                    raise ConfigError(f"{f.name} must have {meta['length']} elements; got {list(value)!r}")
+                values = value
+            elif isinstance(value, (int, float)) and not isinstance(value, bool):
+                values = (value,)
+            else:
+                continue
+            for x in values:
+                if not _in_range(float(x), meta):
+                    raise ConfigError(f"{f.name} must be {_range_text(meta) or 'finite'}; got {_show(value)}")
+        self.check()
+
+    def check(self) -> None:
+        """Cross-field checks of a section (override)."""
+
+
+def _show(value: Any) -> str:
+    return repr(list(value)) if isinstance(value, tuple) else repr(value)
+
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class ScenarioInfo(Section):
+    """[scenario]: what the run is."""
+
+    name: str = param("paper", "short name of the scenario")
+    description: str = param("", "one line describing it")
+    duration_s: float = param(240.0, "longest the mission may take before it is a timeout", gt=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class DatumConfig(Section):
+    """[datum]: origin of the local ENU frame E (WGS-84)."""
+
+    lat_deg: float = param(44.6488, "latitude of the datum", ge=-90.0, le=90.0)
+    lon_deg: float = param(-63.5752, "longitude of the datum", ge=-180.0, le=180.0)
+    alt_m: float = param(0.0, "ellipsoidal height of the datum (sea level)", ge=-500.0, le=9000.0)
+
+
+@dataclass(frozen=True, slots=True)
+class QuadrotorConfig(Section):
+    """[quadrotor]: truth vehicle (PAPER.md "Quadrotor model"), a Pelican-class default."""
+
+    mass_kg: float = param(1.5, "take-off mass with computer and camera", gt=0.0)
+    inertia_kgm2: Vec3 = param((0.01, 0.01, 0.02), "principal moments of inertia (x, y, z)", gt=0.0, length=3)
+    arm_m: float = param(0.21, "rotor arm d (CG to rotor axis)", gt=0.0)
+    torque_per_thrust_m: float = param(0.016, "thrust-to-torque ratio tau = k_M / k_F", gt=0.0)
+    max_rotor_thrust_N: float = param(7.0, "saturation of each rotor (4 x 7 N = 28 N)", gt=0.0)
+    motor_time_constant_s: float = param(0.02, "first-order lag of rotor thrust", ge=0.0)
+    drag_coeff_Q: Vec3 = param((0.10, 0.10, 0.15), "quadratic translational drag mu_t per body axis, N/(m/s)^2", ge=0.0, length=3)
+    rot_drag_coeff: Vec3 = param((2e-4, 2e-4, 2e-4), "quadratic rotational drag mu_r per body axis, N m/(rad/s)^2", ge=0.0, length=3)
+    disturbance_force_std_N: float = param(0.05, "white disturbance force D_E, per axis", ge=0.0)
+    disturbance_moment_std_Nm: float = param(0.002, "white disturbance moment D_Q, per axis", ge=0.0)
+    physics_dt_s: float = param(0.0025, "fixed physics step", gt=0.0, le=0.01)
+
+
+@dataclass(frozen=True, slots=True)
+class InnerLoopConfig(Section):
+    """[inner_loop]: attitude/thrust loop standing in for the autopilot (Hoffmann et al. 2007)."""
+
+    rate_hz: float = param(400.0, "rate of the attitude loop", ge=200.0)
+    attitude_kp: Vec3 = param((60.0, 60.0, 0.0), "attitude error -> angular acceleration gains (roll, pitch, yaw unused)", ge=0.0, length=3)
+    rate_kd: Vec3 = param((12.0, 12.0, 6.0), "rate error -> angular acceleration gains (roll, pitch, yaw rate)", ge=0.0, length=3)
+    max_tilt_deg: float = param(35.0, "commanded roll/pitch saturation", gt=0.0, lt=90.0)
+    max_yaw_rate_dps: float = param(90.0, "commanded yaw-rate saturation", gt=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class DeckMotionConfig(Section):
+    """[ship.deck]: heave/roll/pitch from a wave spectrum through second-order responses."""
+
+    sea_state: int = param(3, "WMO sea state 0-6 (sets significant wave height and modal period)", ge=0, le=6)
+    spectrum: str = param("bretschneider", "wave spectrum", choices=("bretschneider", "jonswap"))
+    jonswap_gamma: float = param(3.3, "JONSWAP peak enhancement", ge=1.0, le=7.0)
+    wave_heading_deg: float = param(30.0, "direction waves travel towards, rel. to ship forward (0 = following sea)", ge=-180.0, le=180.0)
+    n_components: int = param(64, "sinusoids in the wave sum", ge=1, le=1024)
+    heave_period_s: float = param(6.0, "natural period of heave", gt=0.0)
+    roll_period_s: float = param(9.0, "natural period of roll", gt=0.0)
+    pitch_period_s: float = param(5.0, "natural period of pitch", gt=0.0)
+    damping_ratio: Vec3 = param((0.3, 0.1, 0.3), "damping ratio of heave, roll, pitch", gt=0.0, length=3)
+    ship_length_m: float = param(60.0, "length, for the wave-slope to pitch reduction", gt=0.0)
+    ship_beam_m: float = param(10.0, "beam, for the wave-slope to roll reduction", gt=0.0)
+    pad_offset_M_m: Vec3 = param((0.0, -20.0, 5.0), "landing pad from the centre of motion (starboard, fwd, up)", length=3)
+
+
+@dataclass(frozen=True, slots=True)
+class ShipConfig(Section):
+    """[ship]: horizontal track of the ship (the landing pad frame M moves with it)."""
+
+    track: str = param("arc", "kind of track", choices=("constant", "arc", "waypoints"))
+    speed_mps: float = param(2.0, "speed over ground", ge=0.0)
+    start_E_m: Vec2 = param((0.0, 0.0), "position at t = 0 (east, north)", length=2)
+    heading_deg: float = param(90.0, "course at t = 0, counter-clockwise from east (90 = north)")
+    turn_rate_dps: float = param(0.3, "course rate on an arc (counter-clockwise positive)")
+    waypoints_E_m: tuple[Vec2, ...] = param((), "waypoints (east, north) for track = 'waypoints'")
+    deck_motion: bool = param(True, "heave, roll and pitch the deck")
+    deck: DeckMotionConfig = param(DeckMotionConfig, "deck motion")
+
+    def check(self) -> None:
+        if self.track == "waypoints" and len(self.waypoints_E_m) < 1:
+            raise ConfigError(f"waypoints_E_m needs at least one point for track = 'waypoints'; got {self.waypoints_E_m!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class WindConfig(Section):
+    """[wind]: constant mean plus Dryden gusts (MIL-F-8785C / MIL-HDBK-1797 low altitude)."""
+
+    mean_E_mps: Vec3 = param((3.0, -4.0, 0.2), "mean wind (air velocity) in E", length=3)
+    gusts: bool = param(True, "add Dryden gusts")
+    wind_at_6m_mps: float = param(-1.0, "W20-style reference wind at 6 m for the gust intensities; < 0 means |mean|")
+    turbulence_scale: float = param(1.0, "multiplies the gust intensities", ge=0.0)
+    min_airspeed_mps: float = param(2.0, "airspeed floor in the gust filter's V (near hover)", gt=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class ImuConfig(Section):
+    """[imu]: gyro, accelerometer and the autopilot's attitude (PAPER.md "Sensor models")."""
+
+    rate_hz: float = param(100.0, "sample rate", gt=0.0)
+    gyro_noise_std_radps: float = param(0.005, "white gyro noise", ge=0.0)
+    gyro_bias_std_radps: float = param(0.002, "constant gyro bias, drawn per run", ge=0.0)
+    accel_noise_std_mps2: float = param(0.05, "white accelerometer noise", ge=0.0)
+    accel_bias_std_mps2: float = param(0.02, "constant accelerometer bias, drawn per run", ge=0.0)
+    attitude_noise_std_deg: float = param(0.5, "white noise on reported roll and pitch", ge=0.0)
+    yaw_noise_std_deg: float = param(1.0, "white noise on reported (magnetometer) yaw", ge=0.0)
+    heading_bias_deg: float = param(20.0, "initial magnetometer heading bias b_psi")
+    heading_bias_std_deg: float = param(2.0, "steady-state std of the Gauss-Markov part of b_psi", ge=0.0)
+    heading_bias_tau_s: float = param(120.0, "correlation time of b_psi", gt=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class GpsConfig(Section):
+    """[gps] and [ship_gps]: y = P + b + eps, b first-order Gauss-Markov (PAPER.md)."""
+
+    enabled: bool = param(True, "the receiver reports at all")
+    rate_hz: float = param(10.0, "fix rate", gt=0.0)
+    noise_std_m: Vec2 = param((0.5, 1.0), "white noise std (horizontal, vertical)", ge=0.0, length=2)
+    bias_std_m: Vec2 = param((3.0, 4.0), "steady-state std of the Gauss-Markov bias (horizontal per axis, vertical)", ge=0.0, length=2)
+    bias_tau_s: float = param(300.0, "correlation time of the bias", gt=0.0)
+    initial_bias_E_m: Vec3 | None = param(None, "bias at t = 0; unset draws it from the stationary distribution")
+    velocity: bool = param(False, "also report velocity")
+    velocity_noise_std_mps: float = param(0.1, "white noise on reported velocity", ge=0.0)
+    outages_s: tuple[Vec2, ...] = param((), "[start, end] intervals without fixes")
+
+    def check(self) -> None:
+        if self.initial_bias_E_m is not None and len(self.initial_bias_E_m) != 3:
+            raise ConfigError(f"initial_bias_E_m must have 3 elements; got {list(self.initial_bias_E_m)!r}")
+        for interval in self.outages_s:
+            if len(interval) != 2 or not interval[0] < interval[1]:
+                raise ConfigError(f"outages_s intervals must be [start, end] with start < end; got {list(interval)!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class PadTagConfig(Section):
+    """[[tag.pad]]: one AprilTag of the landing pad, on the deck (frame M, z up)."""
+
+    tag_id: int = param(0, "tag id", ge=0)
+    size_m: float = param(0.8, "edge length of the black square", gt=0.0)
+    offset_M_m: Vec2 = param((0.0, 0.0), "tag centre relative to the pad origin (starboard, forward)", length=2)
+
+
+def _default_pad() -> tuple[PadTagConfig, ...]:
+    return (PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.0)), PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, 0.55)))
+
+
+@dataclass(frozen=True, slots=True)
+class TagConfig(Section):
+    """[tag]: the pad's AprilTags and the synthetic detector (PAPER.md: 3 cm noise)."""
+
+    family: str = param("tag16h5", "AprilTag family", choices=("tag16h5", "tag25h9", "tag36h11"))
+    pad: tuple[PadTagConfig, ...] = param(_default_pad, "tags of the landing pad")
+    position_noise_std_m: float = param(0.03, "synthetic mode: std of the relative position", ge=0.0)
+    attitude_noise_std_deg: float = param(1.0, "synthetic mode: std of the relative attitude", ge=0.0)
+    range_per_size: float = param(33.3, "detection range / tag size (paper: a 15 cm tag to 5 m)", gt=0.0)
+    max_off_axis_deg: float = param(60.0, "tags seen more obliquely than this are not detected", gt=0.0, le=90.0)
+    dropout_prob: float = param(0.02, "probability a visible tag is missed in a frame", ge=0.0, le=1.0)
+    latency_s: float = param(0.0, "delay from exposure to delivery", ge=0.0, le=1.0)
+    occlusions_s: tuple[Vec2, ...] = param((), "[start, end] intervals with the tags hidden")
+
+
+@dataclass(frozen=True, slots=True)
+class CameraConfig(Section):
+    """[camera]: downward pinhole camera mounted at T_Q_C."""
+
+    width_px: int = param(376, "processed image width", gt=0)
+    height_px: int = param(240, "processed image height", gt=0)
+    hfov_deg: float = param(60.0, "horizontal field of view", gt=0.0, lt=180.0)
+    rate_hz: float = param(20.0, "frame rate", gt=0.0)
+    distortion: tuple[float, float, float, float, float] = param((0.0, 0.0, 0.0, 0.0, 0.0), "plumb_bob k1 k2 t1 t2 k3", length=5)
+    offset_Q_m: Vec3 = param((0.0, 0.0, -0.08), "camera centre in the body frame", length=3)
+    rpy_Q_C_deg: Vec3 = param((180.0, 0.0, -90.0), "ZYX roll, pitch, yaw of R_Q_C (default: looking down, image x along body -y)", length=3)
+
+
+@dataclass(frozen=True, slots=True)
+class InitialConfig(Section):
+    """[initial]: where the quadrotor starts."""
+
+    position_E_m: Vec3 = param((-150.0, -120.0, 10.0), "start position (east, north, up)", length=3)
+    yaw_deg: float = param(45.0, "start yaw, counter-clockwise from east")
+    velocity_E_mps: Vec3 = param((0.0, 0.0, 0.0), "start velocity", length=3)
+
+
+@dataclass(frozen=True, slots=True)
+class ControlConfig(Section):
+    """[control]: paper gains (PAPER.md table) and mission geometry."""
+
+    inertial_rate_hz: float = param(10.0, "stages A-B control rate", gt=0.0)
+    relative_rate_hz: float = param(20.0, "stage C control rate", gt=0.0)
+    approach_speed_mps: float = param(5.0, "v_m, rendezvous speed (> ship speed)", gt=0.0)
+    rendezvous_at_gains: Vec2 = param((0.04, 0.3), "[K_at,i, K_at,d]", ge=0.0, length=2)
+    rendezvous_ct_gains: Vec3 = param((0.2, 0.04, 0.4), "[K_ct,p, K_ct,i, K_ct,d]", ge=0.0, length=3)
+    inertial_gains: Vec3 = param((0.2, 0.15, 0.85), "acquisition [K_E,p, K_E,i, K_E,d]", ge=0.0, length=3)
+    relative_gains: Vec3 = param((0.6, 0.3, 0.85), "relative [K_r,p, K_r,i, K_r,d]", ge=0.0, length=3)
+    altitude_gains: Vec3 = param((1.5, 0.3, 2.0), "altitude [K_p, K_i, K_d]", ge=0.0, length=3)
+    max_horizontal_accel_mps2: float = param(4.0, "saturation of [u_x, u_y]", gt=0.0)
+    integrator_limit_mps2: float = param(2.0, "anti-windup clamp on each integral term", gt=0.0)
+    integrator_seeding: bool = param(True, "carry integrators across controller switches (paper)")
+    relative_feedback_frame: str = param("bfi", "stage-C feedback frame (ablation: 'inertial')", choices=("bfi", "inertial"))
+
+
+@dataclass(frozen=True, slots=True)
+class MissionConfig(Section):
+    """[mission]: switching rules of the state machine."""
+
+    switch_radius_m: float = param(15.0, "A -> B inside this distance of the ship estimate", gt=0.0)
+    min_time_to_rendezvous_s: float = param(3.0, "A -> B when t_r drops below this", ge=0.0)
+    acquisition_altitude_m: float = param(10.0, "altitude above the deck while acquiring", gt=0.0)
+    tag_loss_timeout_s: float = param(1.0, "coast on prediction this long after the tag is lost, then revert to B", gt=0.0)
+    descent_threshold_m: float = param(0.3, "start (and keep) descending while the horizontal relative error is below", gt=0.0)
+    descent_rate_mps: float = param(0.6, "descent speed relative to the deck", gt=0.0)
+    final_descent_height_m: float = param(0.5, "below this height above the deck, descend without holding", ge=0.0)
+    search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
+    search_period_s: float = param(20.0, "period of one search circle", gt=0.0)
+    acquire_timeout_s: float = param(40.0, "abort if the tag is not acquired within this time in B", gt=0.0)
+    abort_climb_m: float = param(5.0, "climb this far above the acquisition altitude on abort", ge=0.0)
+    max_retries: int = param(2, "aborts allowed before the mission ends as aborted", ge=0)
+
+
+@dataclass(frozen=True, slots=True)
+class TouchdownConfig(Section):
+    """[touchdown]: what counts as landed on the moving deck."""
+
+    pad_radius_m: float = param(1.0, "feet must be inside this radius of the pad centre", gt=0.0)
+    max_vertical_speed_mps: float = param(1.0, "largest vertical speed relative to the deck", gt=0.0)
+    max_tilt_deg: float = param(15.0, "largest tilt relative to the deck", gt=0.0, lt=90.0)
+    leg_height_m: float = param(0.1, "CG height above the feet", ge=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class EkfConfig(Section):
+    """[estimator.ekf]: the paper's inertial and BFI filters."""
+
+    accel_noise_std_mps2: float = param(0.5, "process noise of the quadrotor inertial filter", gt=0.0)
+    ship_accel_noise_std_mps2: float = param(0.1, "constant-velocity ship process noise", gt=0.0)
+    relative_accel_noise_std_mps2: float = param(0.6, "process noise of the BFI relative filter", gt=0.0)
+    gate_probability: float = param(0.999, "chi-square gate probability for updates", gt=0.0, lt=1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class FgoConfig(Section):
+    """[estimator.fgo]: GTSAM factor-graph estimators."""
+
+    lag_s: float = param(3.0, "fixed-lag window", gt=0.0)
+    keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)
+    heading_bias_walk_std_dps: float = param(0.05, "random walk of the heading bias, deg/sqrt(s)", gt=0.0)
+    tag_robust_k: float = param(1.345, "Huber threshold of the tag factors", gt=0.0)
+    gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorConfig(Section):
+    """[estimator]: per-estimator tables."""
+
+    ekf: EkfConfig = param(EkfConfig, "the paper's EKF")
+    fgo: FgoConfig = param(FgoConfig, "factor graphs")
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario(Section):
+    """A whole scenario: one TOML file (``datasets/scenarios/*.toml``)."""
+
+    scenario: ScenarioInfo = param(ScenarioInfo, "what the run is")
+    datum: DatumConfig = param(DatumConfig, "origin of E")
+    quadrotor: QuadrotorConfig = param(QuadrotorConfig, "truth vehicle")
+    inner_loop: InnerLoopConfig = param(InnerLoopConfig, "autopilot stand-in")
+    ship: ShipConfig = param(ShipConfig, "ship track and deck motion")
+    wind: WindConfig = param(WindConfig, "wind")
+    imu: ImuConfig = param(ImuConfig, "IMU")
+    gps: GpsConfig = param(GpsConfig, "quadrotor GPS")
+    ship_gps: GpsConfig = param(GpsConfig, "ship GPS")
+    tag: TagConfig = param(TagConfig, "AprilTags and the synthetic detector")
+    camera: CameraConfig = param(CameraConfig, "camera")
+    initial: InitialConfig = param(InitialConfig, "initial conditions")
+    control: ControlConfig = param(ControlConfig, "controllers")
+    mission: MissionConfig = param(MissionConfig, "mission state machine")
+    touchdown: TouchdownConfig = param(TouchdownConfig, "touchdown")
+    estimator: EstimatorConfig = param(EstimatorConfig, "estimators")
+
+    def check(self) -> None:
+        if self.ship.speed_mps >= self.control.approach_speed_mps:
+            raise ConfigError(
+                f"ship.speed_mps ({self.ship.speed_mps}) must be below control.approach_speed_mps "
+                f"({self.control.approach_speed_mps}): the rendezvous assumes v_m > |v_s|"
+            )
