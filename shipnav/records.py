@@ -168,7 +168,6 @@ class QuadTruth:
     T_E_Q: Transform
     v_E_Q: np.ndarray
     omega_Q_radps: np.ndarray
-    rotor_thrust_N: np.ndarray = _zeros(4)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -187,7 +186,6 @@ class WindTruth:
 
     stamp_ns: int
     wind_E_mps: np.ndarray
-    gust_E_mps: np.ndarray = _zeros(3)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
