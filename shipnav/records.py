@@ -113,8 +113,10 @@ class TagDetection:
     """One AprilTag seen in one frame.
 
     ``corners_px``: (4, 2) pixel corners in the AprilTag library order (counter-clockwise
-    in the image starting bottom-left of the tag), ``T_C_M``: tag (pad) pose in the camera
-    frame, or ``None`` when no pose was computed.
+    in the image starting bottom-left of the tag). ``T_C_M``: the pose in the camera frame C
+    of *this tag's* frame, whose axes are the pad frame M's (x starboard, y forward, z up out
+    of the deck) and whose origin is the tag centre; ``None`` when no pose was computed. The
+    pad pose follows from the tag's offset in the pad layout (``scenario.tag.pad``).
     """
 
     family: str
