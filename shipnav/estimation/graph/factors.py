@@ -1,0 +1,139 @@
+"""Custom GTSAM factors of the shipnav graphs, with analytic Jacobians.
+
+Frames (PAPER.md): ``E`` East-North-Up, ``Q`` quadrotor body, ``M`` landing pad / ship
+deck. Pose variables are ``gtsam.Pose3`` ``T_E_Q`` and ``T_E_M``; GTSAM perturbs a pose
+on the right, ``T Exp([dtheta, dt])``, so a translation perturbation ``dt`` is in the
+body frame and moves the origin by ``R dt`` in E.
+
+Only what no built-in factor covers is custom (a Python ``CustomFactor`` costs about
+20x a built-in one per linearisation):
+
+- :func:`gps_bias_error`: GPS with a bias state, PAPER.md "Sensor models",
+  ``y_g = P + b_P + eps_P`` (with an optional antenna lever arm ``l``: ``P = p + R l``);
+- :func:`gauss_markov_error`: the first-order Gauss-Markov bias, ``b_dot = -b / tau + eps_b``,
+  discretised as ``b_{k+1} = phi b_k + w``, ``phi = exp(-dt / tau)``,
+  ``Var(w) = sigma_ss^2 (1 - phi^2)``;
+- :func:`heading_attitude_error`: the autopilot's attitude with the magnetometer
+  heading bias, ``R_E_Q_reported = Rz(b_psi) R_E_Q`` (PAPER.md IMU model
+  ``y_i = [psi + b_psi + eps, theta + eps, phi + eps]``).
+
+The AprilTag factor is the built-in ``BetweenFactorPose3(T_E_Q, T_E_M, T_Q_M)`` with a
+Huber kernel; the ship motion prior is the built-in ``WnoaMotionFactorPose3``; IMU
+factors are built-in preintegrated factors.
+
+Every error function returns ``(e, [H_1, H_2])`` and is tested against numerical
+derivatives in ``tests/estimation/graph/test_factors.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gtsam
+import numpy as np
+
+from shipnav.frames import rot_z, skew
+
+__all__ = [
+    "gauss_markov_error",
+    "gauss_markov_factor",
+    "gps_bias_error",
+    "gps_bias_factor",
+    "heading_attitude_error",
+    "heading_attitude_factor",
+    "so3_right_jacobian_inverse",
+]
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+
+
+def so3_right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
+    """``Jr^{-1}(phi)``: ``Log(Exp(phi) Exp(d)) ~ phi + Jr^{-1}(phi) d`` for small ``d``."""
+    theta = float(np.linalg.norm(phi))
+    K = skew(phi)
+    if theta < 1e-6:
+        return np.eye(3) + 0.5 * K + (1.0 / 12.0) * K @ K
+    coef = 1.0 / theta**2 - (1.0 + math.cos(theta)) / (2.0 * theta * math.sin(theta))
+    return np.eye(3) + 0.5 * K + coef * K @ K
+
+
+def gps_bias_error(T_E_B: gtsam.Pose3, b_E: np.ndarray, z_E: np.ndarray, lever_B: np.ndarray | None = None) -> tuple[np.ndarray, list]:
+    """GPS with bias: ``e = p_E_B + R_E_B l + b - z`` (3), Jacobians wrt the pose (3x6) and the bias (3x3).
+
+    ``T_E_B`` is the body (quadrotor Q or pad M) pose, ``l`` the antenna lever arm in the body.
+    """
+    R = T_E_B.rotation().matrix()
+    t = T_E_B.translation()
+    H_pose = np.zeros((3, 6))
+    H_pose[:, 3:] = R
+    if lever_B is None:
+        e = t + b_E - z_E
+    else:
+        e = t + R @ lever_B + b_E - z_E
+        H_pose[:, :3] = -R @ skew(lever_B)
+    return e, [H_pose, np.eye(3)]
+
+
+def gauss_markov_error(b0: np.ndarray, b1: np.ndarray, phi: float) -> tuple[np.ndarray, list]:
+    """Discrete Gauss-Markov step: ``e = b1 - phi b0`` (3), Jacobians ``[-phi I, I]``."""
+    return b1 - phi * b0, [-phi * np.eye(3), np.eye(3)]
+
+
+def heading_attitude_error(T_E_Q: gtsam.Pose3, b_psi_rad: float, R_E_Q_reported: np.ndarray) -> tuple[np.ndarray, list]:
+    """Reported attitude with heading bias: ``e = Log(R_rep^T Rz(b_psi) R_E_Q)`` (3, body frame).
+
+    With ``E = R_rep^T Rz(b) R``: ``d e / d theta = Jr^{-1}(e)`` (right perturbation of the
+    pose rotation) and ``d e / d b = Jr^{-1}(e) R^T z`` (since ``Rz(b + db) = Rz(b) Exp(z db)``).
+    """
+    R = T_E_Q.rotation().matrix()
+    E_err = R_E_Q_reported.T @ rot_z(b_psi_rad) @ R
+    e = gtsam.Rot3.Logmap(gtsam.Rot3(E_err))
+    Jinv = so3_right_jacobian_inverse(e)
+    H_pose = np.zeros((3, 6))
+    H_pose[:, :3] = Jinv
+    H_b = (Jinv @ (R.T @ _E_Z)).reshape(3, 1)
+    return e, [H_pose, H_b]
+
+
+def gps_bias_factor(
+    pose_key: int, bias_key: int, z_E: np.ndarray, noise: gtsam.noiseModel.Base, lever_B: np.ndarray | None = None
+) -> gtsam.CustomFactor:
+    """Factor of :func:`gps_bias_error` on ``(pose_key: Pose3, bias_key: Vector3)``."""
+    z = np.asarray(z_E, dtype=float).copy()
+    lever = None if lever_B is None or not np.any(lever_B) else np.asarray(lever_B, dtype=float).copy()
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        keys = this.keys()
+        e, J = gps_bias_error(values.atPose3(keys[0]), values.atVector(keys[1]), z, lever)
+        if H is not None:
+            H[0], H[1] = J
+        return e
+
+    return gtsam.CustomFactor(noise, [pose_key, bias_key], error)
+
+
+def gauss_markov_factor(key0: int, key1: int, phi: float, noise: gtsam.noiseModel.Base) -> gtsam.CustomFactor:
+    """Factor of :func:`gauss_markov_error` on two Vector3 bias states."""
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        keys = this.keys()
+        e, J = gauss_markov_error(values.atVector(keys[0]), values.atVector(keys[1]), phi)
+        if H is not None:
+            H[0], H[1] = J
+        return e
+
+    return gtsam.CustomFactor(noise, [key0, key1], error)
+
+
+def heading_attitude_factor(pose_key: int, heading_key: int, R_E_Q_reported: np.ndarray, noise: gtsam.noiseModel.Base) -> gtsam.CustomFactor:
+    """Factor of :func:`heading_attitude_error` on ``(pose_key: Pose3, heading_key: double)``."""
+    R_rep = np.asarray(R_E_Q_reported, dtype=float).copy()
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        keys = this.keys()
+        e, J = heading_attitude_error(values.atPose3(keys[0]), values.atDouble(keys[1]), R_rep)
+        if H is not None:
+            H[0], H[1] = J
+        return e
+
+    return gtsam.CustomFactor(noise, [pose_key, heading_key], error)

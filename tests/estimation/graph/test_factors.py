@@ -1,0 +1,115 @@
+"""Jacobians of every custom factor against central finite differences (on the manifold)."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from shipnav.estimation.graph.factors import (
+    gauss_markov_error,
+    gauss_markov_factor,
+    gps_bias_error,
+    gps_bias_factor,
+    heading_attitude_error,
+    heading_attitude_factor,
+)
+from shipnav.frames import R_from_euler_zyx
+
+SEEDS = st.integers(min_value=0, max_value=2**31 - 1)
+H_STEP = 1e-6
+
+
+def _random_pose(rng: np.random.Generator, tilt: float = 0.5) -> gtsam.Pose3:
+    roll, pitch = rng.uniform(-tilt, tilt, 2)
+    yaw = rng.uniform(-np.pi, np.pi)
+    return gtsam.Pose3(gtsam.Rot3(R_from_euler_zyx(roll, pitch, yaw)), rng.normal(0.0, 10.0, 3))
+
+
+def _numerical_pose_jacobian(f, pose: gtsam.Pose3) -> np.ndarray:
+    cols = []
+    for i in range(6):
+        d = np.zeros(6)
+        d[i] = H_STEP
+        cols.append((f(pose.retract(d)) - f(pose.retract(-d))) / (2 * H_STEP))
+    return np.column_stack(cols)
+
+
+def _numerical_vector_jacobian(f, x: np.ndarray) -> np.ndarray:
+    cols = []
+    for i in range(x.size):
+        d = np.zeros(x.size)
+        d[i] = H_STEP
+        cols.append((np.atleast_1d(f(x + d)) - np.atleast_1d(f(x - d))) / (2 * H_STEP))
+    return np.column_stack(cols)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=SEEDS, with_lever=st.booleans())
+def test_gps_bias_jacobians(seed: int, with_lever: bool) -> None:
+    rng = np.random.default_rng(seed)
+    pose, b, z = _random_pose(rng, 1.0), rng.normal(0, 3, 3), rng.normal(0, 10, 3)
+    lever = rng.normal(0, 1, 3) if with_lever else None
+    _, (H_pose, H_b) = gps_bias_error(pose, b, z, lever)
+    np.testing.assert_allclose(H_pose, _numerical_pose_jacobian(lambda p: gps_bias_error(p, b, z, lever)[0], pose), atol=1e-6)
+    np.testing.assert_allclose(H_b, _numerical_vector_jacobian(lambda x: gps_bias_error(pose, x, z, lever)[0], b), atol=1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=SEEDS)
+def test_gauss_markov_jacobians(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    b0, b1, phi = rng.normal(0, 3, 3), rng.normal(0, 3, 3), float(rng.uniform(0.5, 1.0))
+    _, (H0, H1) = gauss_markov_error(b0, b1, phi)
+    np.testing.assert_allclose(H0, _numerical_vector_jacobian(lambda x: gauss_markov_error(x, b1, phi)[0], b0), atol=1e-7)
+    np.testing.assert_allclose(H1, _numerical_vector_jacobian(lambda x: gauss_markov_error(b0, x, phi)[0], b1), atol=1e-7)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=SEEDS)
+def test_heading_attitude_jacobians(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pose = _random_pose(rng)
+    b = float(rng.uniform(-0.6, 0.6))
+    # reported attitude near Rz(b) R (a residual of a few degrees), as in use
+    R_rep = R_from_euler_zyx(*rng.normal(0, 0.05, 3)) @ R_from_euler_zyx(0, 0, b) @ pose.rotation().matrix()
+    e, (H_pose, H_b) = heading_attitude_error(pose, b, R_rep)
+    assert np.linalg.norm(e) < 0.5
+    np.testing.assert_allclose(H_pose, _numerical_pose_jacobian(lambda p: heading_attitude_error(p, b, R_rep)[0], pose), atol=1e-6)
+    H_num = _numerical_vector_jacobian(lambda x: heading_attitude_error(pose, float(x[0]), R_rep)[0], np.array([b]))
+    np.testing.assert_allclose(H_b, H_num, atol=1e-6)
+
+
+def test_heading_attitude_error_is_zero_at_truth_and_sees_the_bias() -> None:
+    R_true = R_from_euler_zyx(0.1, -0.05, 1.2)
+    pose = gtsam.Pose3(gtsam.Rot3(R_true), np.zeros(3))
+    R_rep = R_from_euler_zyx(0, 0, np.radians(20.0)) @ R_true
+    e, _ = heading_attitude_error(pose, np.radians(20.0), R_rep)
+    np.testing.assert_allclose(e, 0.0, atol=1e-12)
+    e0, _ = heading_attitude_error(pose, 0.0, R_rep)
+    assert np.linalg.norm(e0) == pytest.approx(np.radians(20.0), rel=1e-9)
+
+
+def test_custom_factors_agree_with_their_error_functions() -> None:
+    """The gtsam wrappers return the same whitened error and Jacobians as the pure functions."""
+    rng = np.random.default_rng(3)
+    pose, b, z = _random_pose(rng), rng.normal(0, 3, 3), rng.normal(0, 10, 3)
+    values = gtsam.Values()
+    values.insert(1, pose)
+    values.insert(2, b)
+    values.insert(3, 0.2)
+    values.insert(4, b + 0.1)
+    sigma = 0.5
+    noise3 = gtsam.noiseModel.Isotropic.Sigma(3, sigma)
+    R_rep = R_from_euler_zyx(0.0, 0.0, 0.25) @ pose.rotation().matrix()
+    cases = [
+        (gps_bias_factor(1, 2, z, noise3), gps_bias_error(pose, b, z)),
+        (gauss_markov_factor(2, 4, 0.9, noise3), gauss_markov_error(b, b + 0.1, 0.9)),
+        (heading_attitude_factor(1, 3, R_rep, noise3), heading_attitude_error(pose, 0.2, R_rep)),
+    ]
+    for factor, (e, J) in cases:
+        np.testing.assert_allclose(factor.whitenedError(values), e / sigma, atol=1e-12)
+        jac = factor.linearize(values).jacobian()[0]
+        np.testing.assert_allclose(jac, np.hstack(J) / sigma, atol=1e-9)
