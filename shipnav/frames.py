@@ -41,6 +41,7 @@ __all__ = [
     "euler_zyx_from_R",
     "geodetic_to_enu",
     "q_wxyz_from_R",
+    "relative_position_bfi",
     "rot_x",
     "rot_y",
     "rot_z",
@@ -234,6 +235,14 @@ class Transform:
 def bfi_from_attitude(T_E_Q: Transform) -> Transform:
     """``T_E_Qp``: the BFI frame of a body pose (same origin, yaw only, level)."""
     return Transform(rot_z(yaw_from_R(T_E_Q.R)), T_E_Q.p.copy())
+
+
+def relative_position_bfi(T_E_Q: Transform, p_E_M: np.ndarray) -> np.ndarray:
+    """``p_Qp_M = R_E_Qp^T (p_E_M - p_E_Q)``: a point (the pad) in the BFI frame of a body pose (paper's P_r)."""
+    yaw = yaw_from_R(T_E_Q.R)
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.asarray(p_E_M, dtype=float) - T_E_Q.p
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
 
 
 @dataclass(frozen=True, slots=True)

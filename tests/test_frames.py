@@ -91,3 +91,11 @@ def test_geodetic_north_is_plus_y():
     datum = Datum(0.0, 0.0, 0.0)
     p = geodetic_to_enu(1e-3, 0.0, 0.0, datum)
     assert p[1] > 100 and abs(p[0]) < 1e-6
+
+
+@given(transforms(), vec3)
+def test_relative_position_bfi_matches_the_bfi_transform(T_E_Q, p_E_M):
+    from shipnav.frames import relative_position_bfi
+
+    expected = bfi_from_attitude(T_E_Q).inverse() @ p_E_M
+    np.testing.assert_allclose(relative_position_bfi(T_E_Q, p_E_M), expected, atol=1e-7)
