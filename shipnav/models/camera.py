@@ -14,6 +14,7 @@ import numpy as np
 
 from shipnav.config import CameraConfig
 from shipnav.frames import Transform
+from shipnav.records import CameraInfo
 
 __all__ = ["Camera"]
 
@@ -35,6 +36,44 @@ class Camera:
         roll, pitch, yaw = (math.radians(a) for a in cfg.rpy_Q_C_deg)
         T_Q_C = Transform.from_euler_zyx(roll, pitch, yaw, np.array(cfg.offset_Q_m, dtype=float))
         return Camera(cfg.width_px, cfg.height_px, K, np.array(cfg.distortion, dtype=float), T_Q_C)
+
+    @staticmethod
+    def from_intrinsics(
+        K: np.ndarray, width_px: int, height_px: int, D: np.ndarray | None = None, T_Q_C: Transform | None = None
+    ) -> Camera:
+        """A camera from a 3x3 ``K`` (OpenCV/ROS convention), an image size and optional plumb_bob ``D``."""
+        D_arr = np.zeros(5) if D is None else np.asarray(D, dtype=float).ravel()
+        if D_arr.size < 5:
+            D_arr = np.concatenate([D_arr, np.zeros(5 - D_arr.size)])
+        return Camera(int(width_px), int(height_px), np.asarray(K, dtype=float).reshape(3, 3), D_arr, T_Q_C or Transform.identity())
+
+    @property
+    def has_distortion(self) -> bool:
+        return bool(np.any(self.D != 0.0))
+
+    def to_camera_info(self, stamp_ns: int) -> CameraInfo:
+        """The ROS-style CameraInfo record of this camera (plumb_bob distortion)."""
+        return CameraInfo(stamp_ns=stamp_ns, width=self.width_px, height=self.height_px, K=self.K.copy(), D=self.D[:5].copy())
+
+    def distort_normalized(self, xy_n: np.ndarray) -> np.ndarray:
+        """Radial-tangential (plumb_bob) distortion of normalised image points ``(N, 2) -> (N, 2)``.
+
+        ``x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 t1 x y + t2 (r^2 + 2 x^2)``, likewise for y
+        with ``t1 (r^2 + 2 y^2) + 2 t2 x y`` (OpenCV's model).
+        """
+        k1, k2, t1, t2, k3 = (float(v) for v in self.D[:5])
+        x, y = xy_n[..., 0], xy_n[..., 1]
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * t1 * x * y + t2 * (r2 + 2.0 * x * x)
+        yd = y * radial + t1 * (r2 + 2.0 * y * y) + 2.0 * t2 * x * y
+        return np.stack([xd, yd], axis=-1)
+
+    def project_distorted(self, p_C: np.ndarray) -> np.ndarray:
+        """Pixel coordinates of points in C with the lens distortion applied, ``(N, 3) -> (N, 2)``."""
+        p = np.asarray(p_C, dtype=float)
+        xy_d = self.distort_normalized(p[..., :2] / p[..., 2:3])
+        return xy_d @ self.K[:2, :2].T + self.K[:2, 2]
 
     @property
     def hfov_rad(self) -> float:
