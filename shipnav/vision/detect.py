@@ -36,10 +36,12 @@ __all__ = [
     "DEFAULT_DETECTOR",
     "DETECTORS",
     "FAMILIES",
+    "MIN_DECISION_MARGIN",
     "AprilTag3Detector",
     "ArucoTagDetector",
     "DetectorOptions",
     "TagDetector",
+    "check_family",
     "family_cells",
     "get_detector",
 ]
@@ -65,6 +67,12 @@ def check_family(family: str) -> None:
         raise UsageError(f"unknown tag family {family!r}; known: {', '.join(FAMILIES)}")
 
 
+# Decision-margin thresholds per family, chosen on the numbers of analysis/bench_vision.py
+# (docs/vision.md): 16h5 has only 5 bits of minimum distance, so clutter decodes into valid
+# codes unless weak decodes are refused; 36h11 (11 bits) needs no threshold.
+MIN_DECISION_MARGIN: dict[str, float] = {"tag16h5": 30.0, "tag25h9": 15.0, "tag36h11": 0.0}
+
+
 @dataclass(frozen=True, slots=True)
 class DetectorOptions:
     """Detector settings (AprilTag 3 names; aruco uses ``max_hamming`` only as 'exact codes')."""
@@ -74,7 +82,11 @@ class DetectorOptions:
     refine_edges: bool = True
     decode_sharpening: float = 0.25
     max_hamming: int = 0
-    min_decision_margin: float = 30.0  # measured in analysis/bench_vision.py (docs/vision.md)
+    min_decision_margin: float | None = None  # None: the family's default (MIN_DECISION_MARGIN)
+
+    def margin_for(self, family: str) -> float:
+        """The decision-margin threshold in force for ``family``."""
+        return MIN_DECISION_MARGIN[family] if self.min_decision_margin is None else self.min_decision_margin
 
 
 class TagDetector(Protocol):
@@ -112,12 +124,13 @@ class AprilTag3Detector:
             decode_sharpening=options.decode_sharpening,
         )
         _keep_alive(self._det)
+        self._min_margin = options.margin_for(family)
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
         img = np.ascontiguousarray(image, dtype=np.uint8)
         out = []
         for d in self._det.detect(img):
-            if d.hamming > self.options.max_hamming or d.decision_margin < self.options.min_decision_margin:
+            if d.hamming > self.options.max_hamming or d.decision_margin < self._min_margin:
                 continue
             out.append(
                 TagDetection(

@@ -1,0 +1,70 @@
+"""``shipnav detect IMAGE...``: AprilTags in ordinary image files (ids, corners, margins, poses)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from shipnav.io.images import ImageDetections, detect_image_files
+from shipnav.vision.detect import DEFAULT_DETECTOR, DETECTORS, FAMILIES
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("detect", help="detect AprilTags in image files", description=__doc__.splitlines()[0])
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, ...)")
+    p.add_argument("--family", default="tag36h11", help=f"tag family ({', '.join(FAMILIES)}); default tag36h11")
+    p.add_argument("--tag-size", type=float, required=True, metavar="M", help="edge of the black square, metres")
+    p.add_argument("--camera", metavar="FILE", help="camera file (ROS camera_info YAML or K/width/height): enables poses")
+    p.add_argument("--detector", default=DEFAULT_DETECTOR, help=f"detector ({', '.join(DETECTORS)}); default {DEFAULT_DETECTOR}")
+    p.add_argument("--annotate", metavar="DIR", help="write each image with its detections drawn into DIR")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=run)
+
+
+def _as_dict(result: ImageDetections) -> dict:
+    out = {"image": result.path, "width": result.width, "height": result.height, "detections": []}
+    if result.annotated_path:
+        out["annotated"] = result.annotated_path
+    for d in result.detections:
+        item = {
+            "id": d.tag_id,
+            "family": d.family,
+            "corners_px": [[round(float(v), 3) for v in c] for c in d.corners_px],
+            "decision_margin": round(d.decision_margin, 3),
+            "hamming": d.hamming,
+        }
+        if d.T_C_M is not None:
+            item["p_C_M_m"] = [round(float(v), 5) for v in d.T_C_M.p]
+            item["q_wxyz_C_M"] = [round(float(v), 6) for v in d.T_C_M.q_wxyz()]
+        out["detections"].append(item)
+    return out
+
+
+def _table(results: list[ImageDetections]) -> str:
+    lines = []
+    for r in results:
+        lines.append(
+            f"{r.path} ({r.width}x{r.height}): {len(r.detections)} tag(s)" + (f" -> {r.annotated_path}" if r.annotated_path else "")
+        )
+        for d in r.detections:
+            corners = " ".join(f"({c[0]:.1f},{c[1]:.1f})" for c in d.corners_px)
+            line = f"  id {d.tag_id:4d}  margin {d.decision_margin:6.1f}  corners {corners}"
+            if d.T_C_M is not None:
+                roll, pitch, yaw = d.T_C_M.euler_zyx()
+                p = d.T_C_M.p
+                line += (
+                    f"  p_C_M [{p[0]:+.3f} {p[1]:+.3f} {p[2]:+.3f}] m"
+                    f"  rpy [{math.degrees(roll):+.1f} {math.degrees(pitch):+.1f} {math.degrees(yaw):+.1f}] deg"
+                )
+            lines.append(line)
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    results = detect_image_files(args.images, args.family, args.tag_size, args.camera, args.annotate, args.detector)
+    if args.json:
+        print(json.dumps([_as_dict(r) for r in results], indent=2))
+    else:
+        print(_table(results))
+    return 0

@@ -1,0 +1,185 @@
+"""Image and camera files: reading photographs and camera calibrations, encoding frames for logs.
+
+Camera files (``--camera FILE``) are YAML (JSON is YAML too), in either form:
+
+- ROS ``camera_info`` YAML (as written by camera_calibration): ``image_width``,
+  ``image_height``, ``camera_matrix: {data: [9 values]}``, optional
+  ``distortion_coefficients: {data: [...]}`` (plumb_bob);
+- a simple form: ``K`` (9 values row-major, or 3 rows of 3), ``width``, ``height``, optional ``D``.
+
+Every failure is a one-line :class:`~shipnav.errors.UsageError` (image files) or
+:class:`~shipnav.errors.ConfigError` (camera files) naming the file and what was expected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from shipnav.errors import ConfigError, UsageError
+from shipnav.models.camera import Camera
+from shipnav.records import CameraImage, TagDetection
+from shipnav.vision.annotate import draw_detections
+from shipnav.vision.detect import DEFAULT_DETECTOR, DetectorOptions, check_family, get_detector
+from shipnav.vision.pipeline import detect_tags
+
+__all__ = [
+    "ImageDetections",
+    "decode_image",
+    "detect_image_files",
+    "encode_image",
+    "read_camera_file",
+    "read_image",
+    "to_camera_image",
+]
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """A gray uint8 image from a file OpenCV can read (PNG, JPEG, ...); colour is converted to gray."""
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{p}: image file not found")
+    data = np.fromfile(str(p), dtype=np.uint8)
+    if data.size == 0:
+        raise UsageError(f"{p}: image file is empty")
+    image = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    if image is None or image.size == 0:
+        raise UsageError(f"{p}: not a readable image (expected PNG, JPEG or another format OpenCV reads)")
+    return image
+
+
+def encode_image(image: np.ndarray, fmt: str = "png", jpeg_quality: int = 90) -> bytes:
+    """Encode a gray uint8 image as 'png' or 'jpeg' bytes (sensor_msgs/CompressedImage payload)."""
+    if fmt not in ("png", "jpeg"):
+        raise UsageError(f"image format must be 'png' or 'jpeg'; got {fmt!r}")
+    params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if fmt == "jpeg" else [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    ok, buf = cv2.imencode(".png" if fmt == "png" else ".jpg", np.ascontiguousarray(image), params)
+    if not ok:
+        raise UsageError(f"cannot encode a {image.shape} {image.dtype} image as {fmt}")
+    return buf.tobytes()
+
+
+def decode_image(data: bytes) -> np.ndarray:
+    """Decode CompressedImage bytes (PNG or JPEG) to a gray uint8 image."""
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE) if data else None
+    if image is None:
+        raise UsageError(f"cannot decode a {len(data)}-byte compressed image (expected PNG or JPEG)")
+    return image
+
+
+def to_camera_image(stamp_ns: int, image: np.ndarray, fmt: str = "png", jpeg_quality: int = 90) -> CameraImage:
+    """A :class:`~shipnav.records.CameraImage` record of one frame."""
+    return CameraImage(stamp_ns=stamp_ns, format=fmt, data=encode_image(image, fmt, jpeg_quality))
+
+
+def _numbers(value: Any, n: int | None, where: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where} must be a list of numbers; got {value!r}") from None
+    if (n is not None and arr.size != n) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{where} must be {n} finite numbers; got {value!r}")
+    return arr
+
+
+def read_camera_file(path: str | Path) -> Camera:
+    """A :class:`~shipnav.models.camera.Camera` (``T_Q_C`` identity) from a ROS camera_info or simple YAML file."""
+    from ruamel.yaml import YAML, YAMLError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: camera file not found")
+    try:
+        data = YAML(typ="safe", pure=True).load(p.read_text(encoding="utf-8"))
+    except (YAMLError, OSError, UnicodeDecodeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"{p}: not a readable YAML camera file: {first}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: camera file must be a mapping with camera_matrix/image_width/image_height or K/width/height")
+    if "camera_matrix" in data:
+        cm = data["camera_matrix"]
+        K = _numbers(cm.get("data") if isinstance(cm, dict) else cm, 9, f"{p}: camera_matrix.data")
+        size_keys = ("image_width", "image_height")
+        dist = data.get("distortion_coefficients")
+        D = None if dist is None else _numbers(dist.get("data") if isinstance(dist, dict) else dist, None, f"{p}: distortion_coefficients")
+    elif "K" in data:
+        K = _numbers(data["K"], 9, f"{p}: K")
+        size_keys = ("width", "height")
+        D = None if data.get("D") is None else _numbers(data["D"], None, f"{p}: D")
+    else:
+        raise ConfigError(f"{p}: camera file needs camera_matrix (ROS camera_info) or K (simple form); got keys {sorted(data)}")
+    size = []
+    for key in size_keys:
+        v = data.get(key)
+        if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+            raise ConfigError(f"{p}: {key} must be a positive integer; got {v!r}")
+        size.append(v)
+    if D is not None and D.size not in (4, 5, 8):
+        raise ConfigError(f"{p}: distortion must have 4, 5 or 8 plumb_bob coefficients; got {D.size}")
+    Km = K.reshape(3, 3)
+    if not (Km[0, 0] > 0 and Km[1, 1] > 0 and Km[2, 2] == 1.0):
+        raise ConfigError(f"{p}: camera matrix must have fx, fy > 0 and K[2][2] = 1; got {K.tolist()}")
+    return Camera.from_intrinsics(Km, size[0], size[1], None if D is None else D[:5])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ImageDetections:
+    """What ``shipnav detect`` found in one image file."""
+
+    path: str
+    width: int
+    height: int
+    detections: tuple[TagDetection, ...]
+    annotated_path: str | None = None
+
+
+def detect_image_files(
+    paths: list[str | Path],
+    family: str,
+    tag_size_m: float,
+    camera_path: str | Path | None = None,
+    annotate_dir: str | Path | None = None,
+    detector: str = DEFAULT_DETECTOR,
+    options: DetectorOptions | None = None,
+) -> list[ImageDetections]:
+    """Detect tags in ordinary image files; with a camera file also each tag's pose ``T_C_M``.
+
+    The pose is of the tag's frame with shipnav's axes (x right, y up along the tag's image,
+    z out of the tag towards the viewer: :mod:`shipnav.vision.pose`). With ``annotate_dir``
+    each image is written there (PNG, same stem) with the detections drawn.
+    All inputs are checked before any detection runs.
+    """
+    check_family(family)
+    if not (tag_size_m > 0.0 and np.isfinite(tag_size_m)):
+        raise UsageError(f"--tag-size must be > 0 (metres); got {tag_size_m!r}")
+    if not paths:
+        raise UsageError("no image files given")
+    camera = None if camera_path is None else read_camera_file(camera_path)
+    images = [(str(p), read_image(p)) for p in paths]
+    if camera is not None:
+        for p, image in images:
+            h, w = image.shape[:2]
+            if (w, h) != (camera.width_px, camera.height_px):
+                raise UsageError(f"{p}: image is {w}x{h} but camera file {camera_path} is for {camera.width_px}x{camera.height_px}")
+    out_dir = None
+    if annotate_dir is not None:
+        out_dir = Path(annotate_dir)
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"{out_dir}: cannot create the annotation directory: {exc.strerror}") from None
+    det = get_detector(detector, family, options)
+    results = []
+    for p, image in images:
+        dets = detect_tags(image, camera, det, float(tag_size_m))
+        annotated = None
+        if out_dir is not None:
+            annotated = str(out_dir / (Path(p).stem + ".png"))
+            if not cv2.imwrite(annotated, draw_detections(image, dets, camera)):
+                raise UsageError(f"{annotated}: cannot write the annotated image")
+        results.append(ImageDetections(p, image.shape[1], image.shape[0], dets, annotated))
+    return results
