@@ -373,6 +373,20 @@ class FgoConfig(Section):
     heading_bias_walk_std_dps: float = param(0.05, "random walk of the heading bias, deg/sqrt(s)", gt=0.0)
     tag_robust_k: float = param(1.345, "Huber threshold of the tag factors", gt=0.0)
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
+    heading_bias_prior_std_deg: float = param(30.0, "prior std of the heading bias at start (mean 0)", gt=0.0)
+    ship_sideslip_std_mps: float = param(0.3, "prior on the pad's sideways (starboard) body velocity", gt=0.0)
+    ship_angular_accel_psd: Vec3 = param(
+        (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
+    )
+    ship_linear_accel_psd: Vec3 = param(
+        (0.2, 0.2, 1.0), "WNOA power spectral density of the ship's body acceleration (x, y, z)", gt=0.0, length=3
+    )
+    marginalize_quantum_s: float = param(0.5, "smoother timestamps are quantised to this, so marginalisation is batched", gt=0.0)
+    relinearize_threshold: float = param(0.1, "ISAM2 relinearisation threshold", gt=0.0)
+    relinearize_skip: int = param(10, "ISAM2 relinearisation skip", ge=1)
+    ship_init_wait_s: float = param(1.5, "ship GPS fixes to collect before initialising the ship's course", ge=0.0)
+    max_speed_mps: float = param(60.0, "an estimated speed above this is a divergence: reset", gt=0.0)
+    batch_iterations: int = param(8, "Gauss-Newton iterations of fgo-batch", ge=1)
 
 
 @dataclass(frozen=True, slots=True)

@@ -125,7 +125,9 @@ def gauss_markov_factor(key0: int, key1: int, phi: float, noise: gtsam.noiseMode
     return gtsam.CustomFactor(noise, [key0, key1], error)
 
 
-def heading_attitude_factor(pose_key: int, heading_key: int, R_E_Q_reported: np.ndarray, noise: gtsam.noiseModel.Base) -> gtsam.CustomFactor:
+def heading_attitude_factor(
+    pose_key: int, heading_key: int, R_E_Q_reported: np.ndarray, noise: gtsam.noiseModel.Base
+) -> gtsam.CustomFactor:
     """Factor of :func:`heading_attitude_error` on ``(pose_key: Pose3, heading_key: double)``."""
     R_rep = np.asarray(R_E_Q_reported, dtype=float).copy()
 
