@@ -1,0 +1,746 @@
+"""Records <-> ROS 2 messages: topics, types, frames, and the conversions both ways.
+
+Frames on the wire (ROS names for the paper's frames): ``enu`` is E, ``base_link`` is Q,
+``bfi`` is Qp (the paper's Q'), ``camera`` is C, ``pad`` is M; ``gps`` and
+``ship_gps`` are the receivers' antennas. Stamps: ``header.stamp`` is the record's
+``stamp_ns`` and equals the MCAP log time; for tag detections the MCAP publish time is
+the arrival time. Sim stamps (ns since run start) appear as small ROS times.
+
+Round trips record -> message -> record are exact to the precision of each field:
+float64 fields are exact; rotations pass through a unit quaternion (exact to ~1e-16);
+the tag's ``decision_margin`` is a float32 in apriltag_msgs and keeps float32 precision.
+Derived views (``/estimate/quad``, ``/estimate/ship``, ``/estimate/relative``, ``/tf``,
+``/tf_static``) are written for ROS tools and are not turned back into records.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from shipnav.errors import LogError
+from shipnav.frames import R_from_q_wxyz, Transform, rot_z
+from shipnav.io.cdr_fast import CDR_LE_HEADER, imu_packer
+from shipnav.io.ros_types import typestore
+from shipnav.records import (
+    NS_PER_S,
+    AttitudeCommand,
+    CameraImage,
+    CameraInfo,
+    EstimatorEvent,
+    GpsFix,
+    GpsSource,
+    GpsVelocity,
+    ImuSample,
+    MissionPhase,
+    NavEstimate,
+    Phase,
+    QuadTruth,
+    Record,
+    SensorBiasTruth,
+    ShipTruth,
+    TagDetection,
+    TagDetections,
+    WindTruth,
+)
+
+__all__ = [
+    "DERIVED_TOPICS",
+    "FRAME_BASE",
+    "FRAME_BFI",
+    "FRAME_CAMERA",
+    "FRAME_ENU",
+    "FRAME_PAD",
+    "ROLE_TOPICS",
+    "ROLE_TYPES",
+    "Encoded",
+    "decode_message",
+    "encode_record",
+    "encode_static_tf",
+    "ns_from_time",
+]
+
+FRAME_ENU = "enu"
+FRAME_BASE = "base_link"
+FRAME_BFI = "bfi"
+FRAME_CAMERA = "camera"
+FRAME_PAD = "pad"
+FRAME_GPS = "gps"
+FRAME_SHIP_GPS = "ship_gps"
+
+#: role -> default topic of the records the reader turns back into records.
+ROLE_TOPICS: dict[str, str] = {
+    "imu": "/imu/data",
+    "gps": "/gps/fix",
+    "ship_gps": "/ship/gps/fix",
+    "gps_vel": "/gps/vel",
+    "ship_gps_vel": "/ship/gps/vel",
+    "tag": "/camera/tag_detections",
+    "image": "/camera/image/compressed",
+    "camera_info": "/camera/camera_info",
+    "quad_truth": "/truth/quad",
+    "ship_truth": "/truth/ship",
+    "wind_truth": "/truth/wind",
+    "bias_truth": "/truth/biases",
+    "estimate": "/estimate/nav",
+    "attitude_cmd": "/control/attitude_cmd",
+    "phase": "/mission/phase",
+    "events": "/estimator/events",
+}
+
+#: role -> message types accepted on its topic (the first is what shipnav writes).
+ROLE_TYPES: dict[str, tuple[str, ...]] = {
+    "imu": ("sensor_msgs/msg/Imu",),
+    "gps": ("sensor_msgs/msg/NavSatFix",),
+    "ship_gps": ("sensor_msgs/msg/NavSatFix",),
+    "gps_vel": ("geometry_msgs/msg/TwistWithCovarianceStamped",),
+    "ship_gps_vel": ("geometry_msgs/msg/TwistWithCovarianceStamped",),
+    "tag": ("shipnav_msgs/msg/TagDetectionArray", "apriltag_msgs/msg/AprilTagDetectionArray"),
+    "image": ("sensor_msgs/msg/CompressedImage",),
+    "camera_info": ("sensor_msgs/msg/CameraInfo",),
+    "quad_truth": ("nav_msgs/msg/Odometry",),
+    "ship_truth": ("nav_msgs/msg/Odometry",),
+    "wind_truth": ("geometry_msgs/msg/Vector3Stamped",),
+    "bias_truth": ("shipnav_msgs/msg/SensorBiases",),
+    "estimate": ("shipnav_msgs/msg/NavEstimate",),
+    "attitude_cmd": ("shipnav_msgs/msg/AttitudeCommand",),
+    "phase": ("std_msgs/msg/String",),
+    "events": ("rcl_interfaces/msg/Log",),
+}
+
+#: topics written for ROS tools only (never read back): topic -> type.
+DERIVED_TOPICS: dict[str, str] = {
+    "/estimate/quad": "nav_msgs/msg/Odometry",
+    "/estimate/ship": "nav_msgs/msg/Odometry",
+    "/estimate/relative": "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+}
+
+#: One message ready for the log: (topic, msgtype, log_time_ns, publish_time_ns, CDR bytes).
+Encoded = tuple[str, str, int, int, bytes | memoryview]
+
+_TS = typestore()
+_T = _TS.types
+_Time = _T["builtin_interfaces/msg/Time"]
+_Header = _T["std_msgs/msg/Header"]
+_Vector3 = _T["geometry_msgs/msg/Vector3"]
+_Point = _T["geometry_msgs/msg/Point"]
+_Quaternion = _T["geometry_msgs/msg/Quaternion"]
+_Pose = _T["geometry_msgs/msg/Pose"]
+_serialize = _TS.serialize_cdr
+_LOG_INFO = 20
+_NAVSAT_STATUS_FIX = 0
+_NAVSAT_SERVICE_GPS = 1
+_COVARIANCE_TYPE_KNOWN = 3
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _check_stamp(stamp_ns: int, what: str) -> int:
+    stamp = int(stamp_ns)
+    if stamp < 0:
+        raise LogError(f"{what}: stamp_ns must be >= 0 (MCAP log times are unsigned), got {stamp_ns!r}")
+    return stamp
+
+
+def _time(stamp_ns: int) -> Any:
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return _Time(sec=sec, nanosec=nanosec)
+
+
+def _header(stamp_ns: int, frame_id: str) -> Any:
+    return _Header(stamp=_time(stamp_ns), frame_id=frame_id)
+
+
+def ns_from_time(t: Any) -> int:
+    """ROS ``builtin_interfaces/Time`` -> integer nanoseconds."""
+    return int(t.sec) * NS_PER_S + int(t.nanosec)
+
+
+def _q_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Shepperd's method, pure floats for speed)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    return x / n, y / n, z / n, w / n
+
+
+def _quaternion(R: np.ndarray) -> Any:
+    x, y, z, w = _q_xyzw(R)
+    return _Quaternion(x=x, y=y, z=z, w=w)
+
+
+def _R(q: Any) -> np.ndarray:
+    return R_from_q_wxyz(np.array([q.w, q.x, q.y, q.z], dtype=float))
+
+
+def _vector3(v: np.ndarray) -> Any:
+    x, y, z = np.asarray(v, dtype=float).tolist()
+    return _Vector3(x=x, y=y, z=z)
+
+
+def _xyz(v: Any) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def _pose(T: Transform) -> Any:
+    x, y, z = T.p.tolist()
+    return _Pose(position=_Point(x=x, y=y, z=z), orientation=_quaternion(T.R))
+
+
+def _transform_of(pose: Any) -> Transform:
+    return Transform(_R(pose.orientation), _xyz(pose.position))
+
+
+def _flat(a: np.ndarray, n: int) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(n)
+
+
+def _cov6(pos: np.ndarray | None = None) -> np.ndarray:
+    """ROS 6x6 covariance (x, y, z, rot x, rot y, rot z), row-major, with a 3x3 block in the top left."""
+    out = np.zeros((6, 6))
+    if pos is not None:
+        out[:3, :3] = pos
+    return out.reshape(36)
+
+
+def _split_colon(text: str) -> tuple[str, str]:
+    head, sep, tail = text.partition(": ")
+    return (head, tail) if sep else (text, "")
+
+
+# ----------------------------------------------------------------------------- record -> messages
+
+
+def _enc_imu(r: ImuSample, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "ImuSample")
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    packer, frame = imu_packer(FRAME_BASE)
+    data = packer.pack(
+        CDR_LE_HEADER,
+        sec,
+        nanosec,
+        len(frame) + 1,
+        frame,
+        *_q_xyzw(r.R_E_Q_reported),
+        *r.attitude_cov.ravel().tolist(),
+        *r.gyro_Q_radps.tolist(),
+        *r.gyro_cov.ravel().tolist(),
+        *r.specific_force_Q_mps2.tolist(),
+        *r.accel_cov.ravel().tolist(),
+    )
+    return [(topic or ROLE_TOPICS["imu"], "sensor_msgs/msg/Imu", stamp, stamp, data)]
+
+
+def _enc_gps_fix(r: GpsFix, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "GpsFix")
+    quad = r.source is GpsSource.QUAD
+    msgtype = "sensor_msgs/msg/NavSatFix"
+    msg = _T[msgtype](
+        header=_header(stamp, FRAME_GPS if quad else FRAME_SHIP_GPS),
+        status=_T["sensor_msgs/msg/NavSatStatus"](status=_NAVSAT_STATUS_FIX, service=_NAVSAT_SERVICE_GPS),
+        latitude=float(r.lat_deg),
+        longitude=float(r.lon_deg),
+        altitude=float(r.alt_m),
+        position_covariance=_flat(r.cov_enu_m2, 9),
+        position_covariance_type=_COVARIANCE_TYPE_KNOWN,
+    )
+    default = ROLE_TOPICS["gps" if quad else "ship_gps"]
+    return [(topic or default, msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_gps_vel(r: GpsVelocity, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "GpsVelocity")
+    msgtype = "geometry_msgs/msg/TwistWithCovarianceStamped"
+    twist = _T["geometry_msgs/msg/Twist"](linear=_vector3(r.v_E_mps), angular=_Vector3(x=0.0, y=0.0, z=0.0))
+    msg = _T[msgtype](
+        header=_header(stamp, FRAME_ENU),
+        twist=_T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=_cov6(r.cov_m2ps2)),
+    )
+    default = ROLE_TOPICS["gps_vel" if r.source is GpsSource.QUAD else "ship_gps_vel"]
+    return [(topic or default, msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _apriltag_detection(d: TagDetection) -> Any:
+    apt = _T["apriltag_msgs/msg/Point"]
+    corners = np.asarray(d.corners_px, dtype=float).reshape(4, 2).tolist()
+    cx, cy = np.asarray(d.center_px, dtype=float).reshape(2).tolist()
+    return _T["apriltag_msgs/msg/AprilTagDetection"](
+        family=d.family,
+        id=int(d.tag_id),
+        hamming=int(d.hamming),
+        goodness=0.0,
+        decision_margin=float(d.decision_margin),
+        centre=apt(x=cx, y=cy),
+        corners=[apt(x=x, y=y) for x, y in corners],
+        homography=_flat(d.homography, 9),
+    )
+
+
+def _enc_tags(r: TagDetections, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "TagDetections")
+    arrival = _check_stamp(r.arrival_ns, "TagDetections arrival")
+    msgtype = "shipnav_msgs/msg/TagDetectionArray"
+    identity = Transform.identity()
+    msg = _T[msgtype](
+        header=_header(stamp, FRAME_CAMERA),
+        arrival=_time(arrival),
+        detections=[_apriltag_detection(d) for d in r.detections],
+        poses=[_pose(d.T_C_M if d.T_C_M is not None else identity) for d in r.detections],
+        has_pose=np.array([d.T_C_M is not None for d in r.detections], dtype=bool),
+    )
+    return [(topic or ROLE_TOPICS["tag"], msgtype, stamp, arrival, _serialize(msg, msgtype))]
+
+
+def _enc_image(r: CameraImage, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "CameraImage")
+    msgtype = "sensor_msgs/msg/CompressedImage"
+    msg = _T[msgtype](header=_header(stamp, FRAME_CAMERA), format=r.format, data=np.frombuffer(r.data, dtype=np.uint8))
+    return [(topic or ROLE_TOPICS["image"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_camera_info(r: CameraInfo, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "CameraInfo")
+    msgtype = "sensor_msgs/msg/CameraInfo"
+    K = np.asarray(r.K, dtype=float).reshape(3, 3)
+    msg = _T[msgtype](
+        header=_header(stamp, FRAME_CAMERA),
+        height=int(r.height),
+        width=int(r.width),
+        distortion_model=r.distortion_model,
+        d=np.array(r.D, dtype=np.float64).ravel(),
+        k=K.reshape(9).copy(),
+        r=np.eye(3).reshape(9),
+        p=np.hstack([K, np.zeros((3, 1))]).reshape(12),
+        binning_x=0,
+        binning_y=0,
+        roi=_T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+    )
+    return [(topic or ROLE_TOPICS["camera_info"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _odometry(stamp: int, child: str, T_E_X: Transform, v_X: np.ndarray, omega_X: np.ndarray, pose_cov=None, twist_cov=None) -> Any:
+    """nav_msgs/Odometry enu -> child: pose ``T_E_X``; twist in the child frame, as ROS defines it."""
+    T = _T
+    return T["nav_msgs/msg/Odometry"](
+        header=_header(stamp, FRAME_ENU),
+        child_frame_id=child,
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(T_E_X), covariance=_cov6(pose_cov)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=_vector3(v_X), angular=_vector3(omega_X)),
+            covariance=_cov6(twist_cov),
+        ),
+    )
+
+
+def _tf_message(stamp: int, parent: str, child: str, T_parent_child: Transform) -> Any:
+    x, y, z = T_parent_child.p.tolist()
+    transform = _T["geometry_msgs/msg/Transform"](translation=_Vector3(x=x, y=y, z=z), rotation=_quaternion(T_parent_child.R))
+    stamped = _T["geometry_msgs/msg/TransformStamped"](header=_header(stamp, parent), child_frame_id=child, transform=transform)
+    return _T["tf2_msgs/msg/TFMessage"](transforms=[stamped])
+
+
+def _enc_quad_truth(r: QuadTruth, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "QuadTruth")
+    R_E_Q = r.T_E_Q.R
+    odom = _odometry(stamp, FRAME_BASE, r.T_E_Q, R_E_Q.T @ r.v_E_Q, r.omega_Q_radps)
+    tf = _tf_message(stamp, FRAME_ENU, FRAME_BASE, r.T_E_Q)
+    return [
+        (topic or ROLE_TOPICS["quad_truth"], "nav_msgs/msg/Odometry", stamp, stamp, _serialize(odom, "nav_msgs/msg/Odometry")),
+        ("/tf", "tf2_msgs/msg/TFMessage", stamp, stamp, _serialize(tf, "tf2_msgs/msg/TFMessage")),
+    ]
+
+
+def _enc_ship_truth(r: ShipTruth, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "ShipTruth")
+    odom = _odometry(stamp, FRAME_PAD, r.T_E_M, r.T_E_M.R.T @ r.v_E_M, r.omega_M_radps)
+    tf = _tf_message(stamp, FRAME_ENU, FRAME_PAD, r.T_E_M)
+    return [
+        (topic or ROLE_TOPICS["ship_truth"], "nav_msgs/msg/Odometry", stamp, stamp, _serialize(odom, "nav_msgs/msg/Odometry")),
+        ("/tf", "tf2_msgs/msg/TFMessage", stamp, stamp, _serialize(tf, "tf2_msgs/msg/TFMessage")),
+    ]
+
+
+def _enc_wind(r: WindTruth, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "WindTruth")
+    msgtype = "geometry_msgs/msg/Vector3Stamped"
+    msg = _T[msgtype](header=_header(stamp, FRAME_ENU), vector=_vector3(r.wind_E_mps))
+    return [(topic or ROLE_TOPICS["wind_truth"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_biases(r: SensorBiasTruth, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "SensorBiasTruth")
+    msgtype = "shipnav_msgs/msg/SensorBiases"
+    msg = _T[msgtype](
+        header=_header(stamp, ""),
+        heading_bias_rad=float(r.heading_bias_rad),
+        gps_bias_quad_enu_m=_vector3(r.gps_bias_quad_E_m),
+        gps_bias_ship_enu_m=_vector3(r.gps_bias_ship_E_m),
+        gyro_bias_radps=_vector3(r.gyro_bias_Q_radps),
+        accel_bias_mps2=_vector3(r.accel_bias_Q_mps2),
+    )
+    return [(topic or ROLE_TOPICS["bias_truth"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
+    """``/estimate/nav`` (exact) plus the standard views.
+
+    Views: ``/estimate/quad`` (Odometry enu -> base_link; the estimate has yaw only, so
+    the orientation is ``Rz(yaw)`` and the twist is ``Rz(yaw)^T v_E_Q``),
+    ``/estimate/ship`` (Odometry enu -> pad, ``R_E_M = Rz(yaw) R_Qp_M``), and, while
+    ``relative_valid``, ``/estimate/relative`` (PoseWithCovarianceStamped in ``bfi``:
+    the pad pose ``(p_Qp_M, R_Qp_M)``). Covariances: position blocks in the pose
+    covariance, velocity blocks rotated into the child frame in the twist covariance.
+    """
+    stamp = _check_stamp(r.stamp_ns, "NavEstimate")
+    msgtype = "shipnav_msgs/msg/NavEstimate"
+    msg = _T[msgtype](
+        header=_header(stamp, FRAME_ENU),
+        quad_position_enu_m=_vector3(r.p_E_Q),
+        quad_velocity_enu_mps=_vector3(r.v_E_Q),
+        yaw_rad=float(r.yaw_rad),
+        ship_position_enu_m=_vector3(r.p_E_S),
+        ship_velocity_enu_mps=_vector3(r.v_E_S),
+        pad_position_bfi_m=_vector3(r.p_Qp_M),
+        pad_velocity_bfi_mps=_vector3(r.v_Qp_M),
+        pad_rotation_bfi=_flat(r.R_Qp_M, 9),
+        relative_valid=bool(r.relative_valid),
+        inertial_valid=bool(r.inertial_valid),
+        heading_bias_rad=float(r.heading_bias_rad),
+        heading_bias_var_rad2=float(r.heading_bias_var_rad2),
+        gps_bias_quad_enu_m=_vector3(r.gps_bias_quad_E_m),
+        gps_bias_ship_enu_m=_vector3(r.gps_bias_ship_E_m),
+        cov_quad=_flat(r.cov_quad, 36),
+        cov_ship=_flat(r.cov_ship, 36),
+        cov_relative=_flat(r.cov_relative, 36),
+    )
+    out: list[Encoded] = [(topic or ROLE_TOPICS["estimate"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    R_E_Qp = rot_z(float(r.yaw_rad))
+    cov_quad = np.asarray(r.cov_quad, dtype=float).reshape(6, 6)
+    quad = _odometry(
+        stamp,
+        FRAME_BASE,
+        Transform(R_E_Qp, np.asarray(r.p_E_Q, dtype=float)),
+        R_E_Qp.T @ r.v_E_Q,
+        np.zeros(3),
+        pose_cov=cov_quad[:3, :3],
+        twist_cov=R_E_Qp.T @ cov_quad[3:, 3:] @ R_E_Qp,
+    )
+    R_E_M = R_E_Qp @ np.asarray(r.R_Qp_M, dtype=float).reshape(3, 3)
+    cov_ship = np.asarray(r.cov_ship, dtype=float).reshape(6, 6)
+    ship = _odometry(
+        stamp,
+        FRAME_PAD,
+        Transform(R_E_M, np.asarray(r.p_E_S, dtype=float)),
+        R_E_M.T @ r.v_E_S,
+        np.zeros(3),
+        pose_cov=cov_ship[:3, :3],
+        twist_cov=R_E_M.T @ cov_ship[3:, 3:] @ R_E_M,
+    )
+    odom = "nav_msgs/msg/Odometry"
+    out.append(("/estimate/quad", odom, stamp, stamp, _serialize(quad, odom)))
+    out.append(("/estimate/ship", odom, stamp, stamp, _serialize(ship, odom)))
+    if r.relative_valid:
+        rel_type = "geometry_msgs/msg/PoseWithCovarianceStamped"
+        cov_rel = np.asarray(r.cov_relative, dtype=float).reshape(6, 6)
+        rel = _T[rel_type](
+            header=_header(stamp, FRAME_BFI),
+            pose=_T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=_pose(Transform(np.asarray(r.R_Qp_M, dtype=float).reshape(3, 3), np.asarray(r.p_Qp_M, dtype=float))),
+                covariance=_cov6(cov_rel[:3, :3]),
+            ),
+        )
+        out.append(("/estimate/relative", rel_type, stamp, stamp, _serialize(rel, rel_type)))
+    return out
+
+
+def _enc_attitude_cmd(r: AttitudeCommand, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "AttitudeCommand")
+    msgtype = "shipnav_msgs/msg/AttitudeCommand"
+    msg = _T[msgtype](
+        header=_header(stamp, FRAME_BASE),
+        roll_rad=float(r.roll_rad),
+        pitch_rad=float(r.pitch_rad),
+        yaw_rate_radps=float(r.yaw_rate_radps),
+        thrust_n=float(r.thrust_N),
+    )
+    return [(topic or ROLE_TOPICS["attitude_cmd"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_phase(r: MissionPhase, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "MissionPhase")
+    msgtype = "std_msgs/msg/String"
+    text = f"{r.phase.value}: {r.detail}" if r.detail else r.phase.value
+    return [(topic or ROLE_TOPICS["phase"], msgtype, stamp, stamp, _serialize(_T[msgtype](data=text), msgtype))]
+
+
+def _enc_event(r: EstimatorEvent, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "EstimatorEvent")
+    if ": " in r.kind or not r.kind:
+        raise LogError(f"EstimatorEvent: kind must be a non-empty word without ': ', got {r.kind!r}")
+    msgtype = "rcl_interfaces/msg/Log"
+    msg = _T[msgtype](
+        stamp=_time(stamp),
+        level=_LOG_INFO,
+        name=r.source,
+        msg=f"{r.kind}: {r.detail}" if r.detail else r.kind,
+        file="",
+        function="",
+        line=0,
+    )
+    return [(topic or ROLE_TOPICS["events"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+_ENCODERS: dict[type, Callable[[Any, str | None], list[Encoded]]] = {
+    ImuSample: _enc_imu,
+    GpsFix: _enc_gps_fix,
+    GpsVelocity: _enc_gps_vel,
+    TagDetections: _enc_tags,
+    CameraImage: _enc_image,
+    CameraInfo: _enc_camera_info,
+    QuadTruth: _enc_quad_truth,
+    ShipTruth: _enc_ship_truth,
+    WindTruth: _enc_wind,
+    SensorBiasTruth: _enc_biases,
+    NavEstimate: _enc_estimate,
+    AttitudeCommand: _enc_attitude_cmd,
+    MissionPhase: _enc_phase,
+    EstimatorEvent: _enc_event,
+}
+
+
+def encode_record(record: Record, topic: str | None = None) -> list[Encoded]:
+    """The messages that log ``record``: its own topic (``topic`` overrides the default) and any derived views."""
+    encoder = _ENCODERS.get(type(record))
+    if encoder is None:
+        raise LogError(f"cannot log a {type(record).__name__}: not a shipnav record type")
+    return encoder(record, topic)
+
+
+def encode_static_tf(stamp_ns: int, T_Q_C: Transform) -> Encoded:
+    """``/tf_static``: the camera mounting ``base_link -> camera``."""
+    stamp = _check_stamp(stamp_ns, "static tf")
+    msg = _tf_message(stamp, FRAME_BASE, FRAME_CAMERA, T_Q_C)
+    return ("/tf_static", "tf2_msgs/msg/TFMessage", stamp, stamp, _serialize(msg, "tf2_msgs/msg/TFMessage"))
+
+
+# ----------------------------------------------------------------------------- messages -> record
+
+
+def _arr(a: Any, shape: tuple[int, ...]) -> np.ndarray:
+    return np.array(a, dtype=float).reshape(shape)
+
+
+def _dec_imu(m: Any, log_ns: int, pub_ns: int) -> ImuSample:
+    return ImuSample(
+        stamp_ns=ns_from_time(m.header.stamp),
+        gyro_Q_radps=_xyz(m.angular_velocity),
+        specific_force_Q_mps2=_xyz(m.linear_acceleration),
+        R_E_Q_reported=_R(m.orientation),
+        gyro_cov=_arr(m.angular_velocity_covariance, (3, 3)),
+        accel_cov=_arr(m.linear_acceleration_covariance, (3, 3)),
+        attitude_cov=_arr(m.orientation_covariance, (3, 3)),
+    )
+
+
+def _dec_gps_fix(source: GpsSource) -> Callable[[Any, int, int], GpsFix]:
+    def dec(m: Any, log_ns: int, pub_ns: int) -> GpsFix:
+        return GpsFix(
+            stamp_ns=ns_from_time(m.header.stamp),
+            source=source,
+            lat_deg=float(m.latitude),
+            lon_deg=float(m.longitude),
+            alt_m=float(m.altitude),
+            cov_enu_m2=_arr(m.position_covariance, (3, 3)),
+        )
+
+    return dec
+
+
+def _dec_gps_vel(source: GpsSource) -> Callable[[Any, int, int], GpsVelocity]:
+    def dec(m: Any, log_ns: int, pub_ns: int) -> GpsVelocity:
+        cov = _arr(m.twist.covariance, (6, 6))
+        stamp = ns_from_time(m.header.stamp)
+        return GpsVelocity(stamp_ns=stamp, source=source, v_E_mps=_xyz(m.twist.twist.linear), cov_m2ps2=cov[:3, :3].copy())
+
+    return dec
+
+
+def _points(value: Any, n: int) -> np.ndarray:
+    """apriltag_msgs points: ``Point`` messages (x, y), or a flat float64 array (older apriltag_msgs)."""
+    if isinstance(value, np.ndarray):
+        return value.astype(float).reshape(n, 2)
+    if hasattr(value, "x"):
+        value = [value]
+    return np.array([[p.x, p.y] for p in value], dtype=float).reshape(n, 2)
+
+
+def _tag_detection(d: Any, T_C_M: Transform | None) -> TagDetection:
+    return TagDetection(
+        family=str(d.family),
+        tag_id=int(d.id),
+        corners_px=_points(d.corners, 4),
+        decision_margin=float(d.decision_margin),
+        hamming=int(d.hamming),
+        T_C_M=T_C_M,
+        center_px=_points(d.centre, 1).reshape(2),
+        homography=_arr(d.homography, (3, 3)),
+    )
+
+
+def _dec_tags(m: Any, log_ns: int, pub_ns: int) -> TagDetections:
+    stamp = ns_from_time(m.header.stamp)
+    if hasattr(m, "has_pose"):  # shipnav_msgs/TagDetectionArray
+        dets = tuple(
+            _tag_detection(d, _transform_of(p) if bool(h) else None) for d, p, h in zip(m.detections, m.poses, m.has_pose, strict=True)
+        )
+        return TagDetections(stamp_ns=stamp, arrival_ns=ns_from_time(m.arrival), detections=dets)
+    # apriltag_msgs/AprilTagDetectionArray: no pose; it arrived when the recorder logged it.
+    return TagDetections(stamp_ns=stamp, arrival_ns=log_ns, detections=tuple(_tag_detection(d, None) for d in m.detections))
+
+
+def _dec_image(m: Any, log_ns: int, pub_ns: int) -> CameraImage:
+    return CameraImage(stamp_ns=ns_from_time(m.header.stamp), format=str(m.format), data=bytes(np.asarray(m.data, dtype=np.uint8)))
+
+
+def _dec_camera_info(m: Any, log_ns: int, pub_ns: int) -> CameraInfo:
+    return CameraInfo(
+        stamp_ns=ns_from_time(m.header.stamp),
+        width=int(m.width),
+        height=int(m.height),
+        K=_arr(m.k, (3, 3)),
+        D=np.array(m.d, dtype=float),
+        distortion_model=str(m.distortion_model),
+    )
+
+
+def _dec_quad_truth(m: Any, log_ns: int, pub_ns: int) -> QuadTruth:
+    T_E_Q = _transform_of(m.pose.pose)
+    return QuadTruth(
+        stamp_ns=ns_from_time(m.header.stamp),
+        T_E_Q=T_E_Q,
+        v_E_Q=T_E_Q.R @ _xyz(m.twist.twist.linear),
+        omega_Q_radps=_xyz(m.twist.twist.angular),
+    )
+
+
+def _dec_ship_truth(m: Any, log_ns: int, pub_ns: int) -> ShipTruth:
+    T_E_M = _transform_of(m.pose.pose)
+    return ShipTruth(
+        stamp_ns=ns_from_time(m.header.stamp),
+        T_E_M=T_E_M,
+        v_E_M=T_E_M.R @ _xyz(m.twist.twist.linear),
+        omega_M_radps=_xyz(m.twist.twist.angular),
+    )
+
+
+def _dec_wind(m: Any, log_ns: int, pub_ns: int) -> WindTruth:
+    return WindTruth(stamp_ns=ns_from_time(m.header.stamp), wind_E_mps=_xyz(m.vector))
+
+
+def _dec_biases(m: Any, log_ns: int, pub_ns: int) -> SensorBiasTruth:
+    return SensorBiasTruth(
+        stamp_ns=ns_from_time(m.header.stamp),
+        heading_bias_rad=float(m.heading_bias_rad),
+        gps_bias_quad_E_m=_xyz(m.gps_bias_quad_enu_m),
+        gps_bias_ship_E_m=_xyz(m.gps_bias_ship_enu_m),
+        gyro_bias_Q_radps=_xyz(m.gyro_bias_radps),
+        accel_bias_Q_mps2=_xyz(m.accel_bias_mps2),
+    )
+
+
+def _dec_estimate(m: Any, log_ns: int, pub_ns: int) -> NavEstimate:
+    return NavEstimate(
+        stamp_ns=ns_from_time(m.header.stamp),
+        p_E_Q=_xyz(m.quad_position_enu_m),
+        v_E_Q=_xyz(m.quad_velocity_enu_mps),
+        yaw_rad=float(m.yaw_rad),
+        p_E_S=_xyz(m.ship_position_enu_m),
+        v_E_S=_xyz(m.ship_velocity_enu_mps),
+        p_Qp_M=_xyz(m.pad_position_bfi_m),
+        v_Qp_M=_xyz(m.pad_velocity_bfi_mps),
+        relative_valid=bool(m.relative_valid),
+        heading_bias_rad=float(m.heading_bias_rad),
+        gps_bias_quad_E_m=_xyz(m.gps_bias_quad_enu_m),
+        gps_bias_ship_E_m=_xyz(m.gps_bias_ship_enu_m),
+        cov_quad=_arr(m.cov_quad, (6, 6)),
+        cov_ship=_arr(m.cov_ship, (6, 6)),
+        cov_relative=_arr(m.cov_relative, (6, 6)),
+        heading_bias_var_rad2=float(m.heading_bias_var_rad2),
+        R_Qp_M=_arr(m.pad_rotation_bfi, (3, 3)),
+        inertial_valid=bool(m.inertial_valid),
+    )
+
+
+def _dec_attitude_cmd(m: Any, log_ns: int, pub_ns: int) -> AttitudeCommand:
+    return AttitudeCommand(
+        stamp_ns=ns_from_time(m.header.stamp),
+        roll_rad=float(m.roll_rad),
+        pitch_rad=float(m.pitch_rad),
+        yaw_rate_radps=float(m.yaw_rate_radps),
+        thrust_N=float(m.thrust_n),
+    )
+
+
+_PHASES = {p.value: p for p in Phase}
+
+
+def _dec_phase(m: Any, log_ns: int, pub_ns: int) -> MissionPhase:
+    name, detail = _split_colon(str(m.data))
+    phase = _PHASES.get(name)
+    if phase is None:
+        raise LogError(f"unknown mission phase {name!r}; expected one of {', '.join(_PHASES)}")
+    return MissionPhase(stamp_ns=log_ns, phase=phase, detail=detail)
+
+
+def _dec_event(m: Any, log_ns: int, pub_ns: int) -> EstimatorEvent:
+    kind, detail = _split_colon(str(m.msg))
+    return EstimatorEvent(stamp_ns=ns_from_time(m.stamp), source=str(m.name), kind=kind, detail=detail)
+
+
+_DECODERS: dict[str, Callable[[Any, int, int], Record]] = {
+    "imu": _dec_imu,
+    "gps": _dec_gps_fix(GpsSource.QUAD),
+    "ship_gps": _dec_gps_fix(GpsSource.SHIP),
+    "gps_vel": _dec_gps_vel(GpsSource.QUAD),
+    "ship_gps_vel": _dec_gps_vel(GpsSource.SHIP),
+    "tag": _dec_tags,
+    "image": _dec_image,
+    "camera_info": _dec_camera_info,
+    "quad_truth": _dec_quad_truth,
+    "ship_truth": _dec_ship_truth,
+    "wind_truth": _dec_wind,
+    "bias_truth": _dec_biases,
+    "estimate": _dec_estimate,
+    "attitude_cmd": _dec_attitude_cmd,
+    "phase": _dec_phase,
+    "events": _dec_event,
+}
+
+
+def decode_message(role: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> Record:
+    """The record of a deserialised message on the topic of ``role`` (see :data:`ROLE_TOPICS`).
+
+    The record's ``stamp_ns`` is the message's header stamp (``std_msgs/String`` has
+    none: its log time is used).
+    """
+    return _DECODERS[role](msg, log_time_ns, publish_time_ns)
