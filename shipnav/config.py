@@ -362,6 +362,20 @@ class EkfConfig(Section):
     ship_accel_noise_std_mps2: float = param(0.1, "constant-velocity ship process noise", gt=0.0)
     relative_accel_noise_std_mps2: float = param(0.6, "process noise of the BFI relative filter", gt=0.0)
     gate_probability: float = param(0.999, "chi-square gate probability for updates", gt=0.0, lt=1.0)
+    relative_prediction: str = param(
+        "accelerometer",
+        "BFI prediction input: the accelerometer's specific force or the paper's thrust + drag model",
+        choices=("accelerometer", "thrust"),
+    )
+    relative_vertical_accel_noise_std_mps2: float = param(1.0, "vertical process noise of the BFI filter (deck heave)", gt=0.0)
+    tag_position_std_m: float = param(0.03, "assumed std of a tag's relative position, per axis", gt=0.0)
+    tag_attitude_std_deg: float = param(1.0, "assumed std of a tag's relative attitude (acts on the tag's offset from the pad)", ge=0.0)
+    attitude_std_deg: float = param(0.5, "assumed std of reported roll/pitch when the IMU record has no attitude_cov", gt=0.0)
+    yaw_rate_noise_std_radps: float = param(0.005, "assumed z-gyro noise per sample, for the BFI rotation", ge=0.0)
+    heading_bias_std_deg: float = param(30.0, "assumed spread of the (unestimated) heading bias: reported variance", ge=0.0)
+    initial_velocity_std_mps: float = param(3.0, "prior velocity std of the quadrotor and ship filters", gt=0.0)
+    history_s: float = param(1.0, "BFI filter history kept to apply late tag detections at their exposure time", gt=0.0, le=10.0)
+    max_consecutive_rejects: int = param(10, "after this many gated-out updates in a row, a filter re-initialises", ge=1)
 
 
 @dataclass(frozen=True, slots=True)

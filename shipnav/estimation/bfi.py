@@ -1,0 +1,426 @@
+"""The paper's BFI relative filter for stage C (paper eq. 24).
+
+Frames: E (ENU), Q (body), Qp (BFI, the paper's Q': origin at the quadrotor CG, yawed
+with the body, level), C (camera), M (pad). ``R_E_Qp = Rz(psi)`` with psi the *true* yaw;
+the filter never needs psi itself, only its change, so the magnetometer heading bias
+never enters (the paper's point).
+
+State (horizontal per the paper, plus the decoupled vertical axis for the descent)::
+
+    x = [p, v],   p = p_Qp_M = R_Qp_E (P_s - P_E)            (the paper's P_r)
+                  v = v_Qp_M = R_Qp_E (Pdot_s - Pdot_E)       (relative velocity in E, resolved in BFI)
+
+``v`` is *not* the time derivative of ``p``'s coordinates: since
+``d/dt R_Qp_E = -[w]x R_Qp_E`` with ``w = [0, 0, psidot]``,
+
+    pdot = v - w x p,        vdot = -w x v + a_r,        a_r = R_Qp_E (Pddot_s - Pddot_E).
+
+The paper writes the same motion for ``Pdot_r = pdot``, where the rotating frame shows up as
+the ``-2 psidot x Pdot_r`` term of eq. 24; with ``v`` as the state the rotation is exact
+and free of that term, and ``v`` is what the paper initialises the rate with
+(``R_E^{Q'} (Pdot_s - Pdot_E)``). Over one step, with ``dpsi`` the integrated yaw change and
+``a_r`` expressed in the BFI at the step start (paper: "the states are rotated by dpsi"),
+
+    p+ = Rz(dpsi)^T (p + v dt + a_r dt^2 / 2),     v+ = Rz(dpsi)^T (v + a_r dt).
+
+``dpsi`` integrates the ZYX Euler-rate relation ``psidot = (q sin phi + r cos phi) / cos theta``
+(the paper integrates the plain z gyro ``r``; see
+:func:`~shipnav.estimation.common.yaw_rate_from_gyro`). The ship is constant-velocity, so
+``a_r = -R_Qp_E Pddot_E`` (paper eq. 10, the negated quadrotor dynamics), from either
+
+- ``"thrust"`` (the paper): ``a_r = -(R_Qp_Q [0, 0, u_z] / m - g z + R_Qp_Q F_d(v_Q) / m)``,
+  ``F_d = -mu_t . |v_Q| . v_Q`` with ``v_Q = -R_Q_Qp v`` (drag in ``-Pdot_r``, wind left out as
+  in the paper), ``u_z`` the commanded collective thrust held between commands; or
+- ``"accelerometer"``: ``a_r = -(R_Qp_Q f_Q - g z)``, the IMU specific force put into BFI
+  with the reported roll and pitch: it contains the real drag, wind included.
+
+Update: every tag detection is a measurement of ``p`` (``H = [I 0]``), see
+:func:`~shipnav.estimation.common.body_to_bfi`. The tags of one frame share the roll/pitch
+error of ``R_Qp_Q``, so they are not independent: each is gated on its own (chi-square, 3
+dof), the accepted ones are fused in the body frame (information-weighted,
+:func:`~shipnav.estimation.common.fuse_in_body`) and rotated into BFI once, with the
+attitude term counted once. Latency: a detection is
+applied at its *exposure* time: the filter keeps ``history_s`` of prediction steps with the
+state before each; a late detection is inserted where it belongs (splitting the step it
+falls in) and everything after it is re-applied. Initialisation (and re-initialisation after
+a tag loss longer than ``tag_loss_timeout_s``): position from the detection, velocity from
+the inertial estimates ``R_E_Qp^T (v_E_S - v_E_Q)`` (a caller-supplied prior).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from shipnav.config import EkfConfig
+from shipnav.estimation.common import (
+    GRAVITY_MPS2,
+    AttitudeBuffer,
+    PadLayout,
+    R_Qp_Q_from_roll_pitch,
+    TagMeasurement,
+    body_to_bfi,
+    chi2_gate,
+    fuse_in_body,
+    roll_pitch_from_R,
+    tag_in_body,
+    yaw_rate_from_gyro,
+)
+from shipnav.frames import Transform
+from shipnav.records import EstimatorEvent, TagDetection
+
+__all__ = ["BfiRelativeFilter", "VelocityPrior"]
+
+_NS = 1e-9
+_STEP, _MEAS, _INIT, _SKIP = 0, 1, 2, 3
+
+VelocityPrior = Callable[[int], tuple[np.ndarray, np.ndarray] | None]
+"""``stamp_ns -> (v_Qp_M, cov)``: the inertial estimate of the relative velocity, or None."""
+
+
+class _Frame:
+    """The tags of one camera frame with the reported roll/pitch at its exposure; after its first
+    (gated) application, ``fused`` holds the BFI measurement ``(z, R, R_Qp_M)`` re-used by replays."""
+
+    __slots__ = ("accepted", "att_var", "fused", "pitch", "roll", "stamp_ns", "tags")
+
+    def __init__(self, stamp_ns: int, tags: list[TagMeasurement], roll: float, pitch: float, att_var: tuple[float, float]) -> None:
+        self.stamp_ns = stamp_ns
+        self.tags = tags
+        self.roll = roll
+        self.pitch = pitch
+        self.att_var = att_var
+        self.fused: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.accepted = 0
+
+
+def _rz_T(dpsi: float) -> np.ndarray:
+    c, s = math.cos(dpsi), math.sin(dpsi)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class BfiRelativeFilter:
+    """Paper eq. 24 with the vertical axis added, latency-aware (see the module docstring).
+
+    Feed it :meth:`process_imu` for every IMU sample, :meth:`process_thrust` for every
+    attitude command (``"thrust"`` prediction only) and :meth:`process_detections` for every
+    camera frame; ask :meth:`state_at` for the estimate.
+    """
+
+    def __init__(
+        self,
+        cfg: EkfConfig,
+        layout: PadLayout,
+        T_Q_C: Transform,
+        mass_kg: float,
+        drag_coeff_Q: Sequence[float],
+        tag_loss_timeout_s: float,
+        imu_rate_hz: float = 100.0,
+    ) -> None:
+        self.mode = cfg.relative_prediction
+        self.layout = layout
+        self.T_Q_C = T_Q_C
+        self.mass_kg = float(mass_kg)
+        self.mu_Q = np.asarray(drag_coeff_Q, dtype=float)
+        self.timeout_ns = int(tag_loss_timeout_s * 1e9)
+        self.history_ns = int(cfg.history_s * 1e9)
+        qh, qv = cfg.relative_accel_noise_std_mps2**2, cfg.relative_vertical_accel_noise_std_mps2**2
+        self._psd = np.array([qh, qh, qv])
+        self._gyro_var = cfg.yaw_rate_noise_std_radps**2
+        self._tag_std = cfg.tag_position_std_m
+        self._tag_att_std = math.radians(cfg.tag_attitude_std_deg)
+        self._att_var = math.radians(cfg.attitude_std_deg) ** 2
+        self._v0_var = cfg.initial_velocity_std_mps**2
+        self._gate = chi2_gate(cfg.gate_probability, 3)
+        self._max_rejects = cfg.max_consecutive_rejects
+        self.attitude = AttitudeBuffer(max(8, int(cfg.history_s * imu_rate_hz * 1.5) + 8))
+        self.events: list[EstimatorEvent] = []
+        # current state
+        self.x = np.zeros(6)
+        self.P = np.eye(6) * 1e6
+        self.R_Qp_M = np.eye(3)
+        self.stamp_ns: int | None = None
+        self.initialised = False
+        self.last_tag_ns: int | None = None
+        self._rejects = 0
+        # last IMU sample's input: (stamp, yaw rate, a_in, roll, pitch, attitude variance)
+        self._last: tuple[int, float, np.ndarray, float, float] | None = None
+        self._att_var_imu = (self._att_var, self._att_var)
+        self._thrust_N: float | None = None
+        self._warned_thrust = False
+        # history: [t_ns, kind, payload, x_before, P_before, R_before]
+        self._hist: list[list] = []
+        self._F = np.eye(6)
+
+    # ---------------------------------------------------------------- inputs
+    def process_thrust(self, thrust_N: float) -> None:
+        """The commanded collective thrust ``u_z`` (held until the next command)."""
+        self._thrust_N = float(thrust_N)
+
+    def _input(self, R_E_Q: np.ndarray, gyro_Q: np.ndarray, f_Q: np.ndarray, stamp_ns: int) -> tuple[float, np.ndarray, float, float]:
+        roll, pitch = roll_pitch_from_R(R_E_Q)
+        yaw_rate = yaw_rate_from_gyro(gyro_Q, roll, pitch)
+        R_Qp_Q = R_Qp_Q_from_roll_pitch(roll, pitch)
+        if self.mode == "accelerometer":
+            a_in = -(R_Qp_Q @ f_Q)
+        else:
+            thrust = self._thrust_N
+            if thrust is None:
+                thrust = self.mass_kg * GRAVITY_MPS2 / max(math.cos(roll) * math.cos(pitch), 0.2)
+                if not self._warned_thrust:
+                    self._warned_thrust = True
+                    self.events.append(EstimatorEvent(stamp_ns, "ekf.bfi", "warning", "no AttitudeCommand yet: hover thrust assumed"))
+            a_in = -(R_Qp_Q[:, 2] * (thrust / self.mass_kg))
+        a_in[2] += GRAVITY_MPS2
+        return yaw_rate, a_in, roll, pitch
+
+    def process_imu(
+        self, stamp_ns: int, R_E_Q_reported: np.ndarray, gyro_Q_radps: np.ndarray, specific_force_Q: np.ndarray, attitude_cov: np.ndarray
+    ) -> None:
+        """One IMU sample: buffer its roll/pitch and predict over the interval since the last
+        sample with the trapezoid of the two samples' yaw rates and relative accelerations."""
+        yaw_rate, a_in, roll, pitch = self._input(R_E_Q_reported, gyro_Q_radps, specific_force_Q, stamp_ns)
+        self.attitude.push(stamp_ns, roll, pitch, math.atan2(float(R_E_Q_reported[1, 0]), float(R_E_Q_reported[0, 0])))
+        if attitude_cov[0, 0] > 0.0 and attitude_cov[1, 1] > 0.0:
+            self._att_var_imu = (float(attitude_cov[0, 0]), float(attitude_cov[1, 1]))
+        last = self._last
+        self._last = (stamp_ns, yaw_rate, a_in, roll, pitch)
+        if last is None:
+            return
+        t0 = last[0] if self.stamp_ns is None else max(last[0], self.stamp_ns)
+        dt = (stamp_ns - t0) * _NS
+        if dt <= 0.0:
+            return
+        dpsi = 0.5 * (last[1] + yaw_rate) * dt
+        c, s = math.cos(dpsi), math.sin(dpsi)
+        a1 = np.array([c * a_in[0] - s * a_in[1], s * a_in[0] + c * a_in[1], a_in[2]])  # a_in in the BFI at t0
+        step = (stamp_ns, dpsi, 0.5 * (last[2] + a1), 0.5 * (last[3] + roll), 0.5 * (last[4] + pitch))
+        self._append(t0, _STEP, step)
+        self._prune(stamp_ns)
+
+    # ------------------------------------------------------------ prediction
+    def _propagate(
+        self, x: np.ndarray, P: np.ndarray, R_pad: np.ndarray, dt: float, dpsi: float, a_in: np.ndarray, roll: float, pitch: float
+    ) -> None:
+        """In place: one prediction step of paper eq. 24 (see the module docstring)."""
+        if dt <= 0.0:
+            return
+        F = self._F
+        a = a_in
+        if self.mode == "thrust":
+            R_Qp_Q = R_Qp_Q_from_roll_pitch(roll, pitch)
+            v_Q = -(R_Qp_Q.T @ x[3:])
+            mu_abs = self.mu_Q * np.abs(v_Q)
+            drag_Qp = R_Qp_Q @ (-mu_abs * v_Q) / self.mass_kg
+            a = a_in - drag_Qp
+            D = (-2.0 / self.mass_kg) * (R_Qp_Q * mu_abs) @ R_Qp_Q.T  # d a_r / d v
+        RzT = _rz_T(dpsi)
+        p = x[:3] + x[3:] * dt + (0.5 * dt * dt) * a
+        v = x[3:] + a * dt
+        x[:3] = RzT @ p
+        x[3:] = RzT @ v
+        F[:] = 0.0
+        F[:3, :3] = RzT
+        F[3:, 3:] = RzT
+        if self.mode == "thrust":
+            F[:3, 3:] = RzT @ (dt * np.eye(3) + (0.5 * dt * dt) * D)
+            F[3:, 3:] = RzT @ (np.eye(3) + dt * D)
+        else:
+            F[:3, 3:] = RzT * dt
+        P[:] = F @ P @ F.T
+        psd = self._psd
+        d3, d2 = dt**3 / 3.0, 0.5 * dt * dt
+        for i in range(3):  # white relative acceleration (horizontally isotropic: unchanged by Rz)
+            P[i, i] += d3 * psd[i]
+            P[i, i + 3] += d2 * psd[i]
+            P[i + 3, i] += d2 * psd[i]
+            P[i + 3, i + 3] += dt * psd[i]
+        var_dpsi = self._gyro_var * dt * dt
+        if var_dpsi > 0.0:  # the yaw increment's noise: d x+/d dpsi = -e_z x x+ per block
+            j = np.array([x[1], -x[0], 0.0, x[4], -x[3], 0.0])
+            P += var_dpsi * np.outer(j, j)
+        R_pad[:] = RzT @ R_pad
+
+    def _apply(self, entry: list, x: np.ndarray, P: np.ndarray, R_pad: np.ndarray, t_now: int, gate: bool) -> int:
+        """Apply one history entry to ``(x, P, R_pad)`` at time ``t_now``; returns the new time."""
+        kind, payload = entry[1], entry[2]
+        if kind == _STEP:
+            t1, dpsi, a_in, roll, pitch = payload
+            self._propagate(x, P, R_pad, (t1 - entry[0]) * _NS, dpsi, a_in, roll, pitch)
+            return t1
+        if kind == _INIT:
+            frame, v0, cov_v = payload
+            z, R, R_Qp_M = self._fused(frame, frame.tags)
+            x[:3], x[3:] = z, v0
+            P[:] = 0.0
+            P[:3, :3] = R
+            P[3:, 3:] = cov_v
+            R_pad[:] = R_Qp_M
+            return entry[0]
+        if kind == _MEAS:
+            frame = payload
+            if gate:
+                kept = []
+                for tag in frame.tags:
+                    z_i, R_i = body_to_bfi(tag.p_Q_M, tag.cov_Q_m2, frame.roll, frame.pitch, frame.att_var)
+                    y = z_i - x[:3]
+                    nis = float(y @ np.linalg.solve(P[:3, :3] + R_i, y))
+                    if nis > self._gate:
+                        self.events.append(
+                            EstimatorEvent(frame.stamp_ns, "ekf.bfi", "gate_reject", f"tag {tag.tag_id}: NIS {nis:.1f} > {self._gate:.1f}")
+                        )
+                    else:
+                        kept.append(tag)
+                if not kept:
+                    entry[1] = _SKIP
+                    self._rejects += 1
+                    return entry[0]
+                self._rejects = 0
+                self.last_tag_ns = max(self.last_tag_ns or frame.stamp_ns, frame.stamp_ns)
+                frame.fused = self._fused(frame, kept)
+                frame.accepted = len(kept)
+            z, R, R_Qp_M = frame.fused
+            y = z - x[:3]
+            S_inv = np.linalg.inv(P[:3, :3] + R)
+            K = P[:, :3] @ S_inv
+            x += K @ y
+            IKH = np.eye(6)
+            IKH[:, :3] -= K
+            P[:] = IKH @ P @ IKH.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
+            R_pad[:] = R_Qp_M
+            return entry[0]
+        return entry[0]
+
+    @staticmethod
+    def _fused(frame: _Frame, tags: Sequence[TagMeasurement]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p_Q, cov_Q = fuse_in_body(tags)
+        z, R = body_to_bfi(p_Q, cov_Q, frame.roll, frame.pitch, frame.att_var)
+        return z, R, R_Qp_Q_from_roll_pitch(frame.roll, frame.pitch) @ tags[0].R_Q_M
+
+    def _append(self, t_ns: int, kind: int, payload: object) -> None:
+        entry = [t_ns, kind, payload, self.x.copy(), self.P.copy(), self.R_Qp_M.copy()]
+        self._hist.append(entry)
+        if self.initialised or kind == _INIT:
+            self.stamp_ns = self._apply(entry, self.x, self.P, self.R_Qp_M, t_ns, gate=False)
+            if kind == _INIT:
+                self.initialised = True
+        else:
+            self.stamp_ns = payload[0] if kind == _STEP else t_ns  # type: ignore[index]
+
+    def _prune(self, now_ns: int) -> None:
+        hist = self._hist
+        if len(hist) > 2 and hist[0][0] < now_ns - self.history_ns - 100_000_000:
+            k = bisect.bisect_left(hist, now_ns - self.history_ns, key=lambda e: e[0])
+            del hist[: max(0, min(k, len(hist) - 1))]
+
+    # ---------------------------------------------------------------- update
+    def convert(self, stamp_ns: int, detections: Sequence[TagDetection]) -> _Frame | None:
+        """The detections of one frame -> body-frame pad measurements and the roll/pitch at the
+        exposure time; drops (with an event) unknown ids, another family, missing poses, and
+        frames outside the attitude buffer."""
+        rpy = self.attitude.interpolate(stamp_ns)
+        if rpy is None:
+            self.events.append(EstimatorEvent(stamp_ns, "ekf.bfi", "tag_dropped", "exposure time outside the IMU attitude buffer"))
+            return None
+        tags: list[TagMeasurement] = []
+        for det in detections:
+            offset = self.layout.p_tag_pad.get(det.tag_id)
+            if offset is None or det.family != self.layout.family or det.T_C_M is None:
+                why = "no pose" if det.T_C_M is None else f"{det.family} id {det.tag_id} is not in the pad layout"
+                self.events.append(EstimatorEvent(stamp_ns, "ekf.bfi", "tag_dropped", why))
+                continue
+            tags.append(tag_in_body(det.T_C_M, offset, self.T_Q_C, self._tag_std, self._tag_att_std, det.tag_id))
+        if not tags:
+            return None
+        return _Frame(stamp_ns, tags, rpy[0], rpy[1], self._att_var_imu)
+
+    def process_detections(self, stamp_ns: int, detections: Sequence[TagDetection], velocity_prior: VelocityPrior | None = None) -> int:
+        """Fuse one camera frame (exposure ``stamp_ns``); returns how many tags were accepted."""
+        frame = self.convert(stamp_ns, detections)
+        if frame is None:
+            return 0
+        hist = self._hist
+        if not hist or self._last is None:
+            self.events.append(EstimatorEvent(stamp_ns, "ekf.bfi", "tag_dropped", "no IMU data yet"))
+            return 0
+        if stamp_ns < hist[0][0]:
+            self.events.append(
+                EstimatorEvent(
+                    stamp_ns, "ekf.bfi", "tag_dropped", f"exposure {(self.stamp_ns - stamp_ns) * _NS:.3f} s ago, beyond history_s"
+                )
+            )
+            return 0
+        stale = (
+            not self.initialised
+            or self.last_tag_ns is None
+            or stamp_ns - self.last_tag_ns > self.timeout_ns
+            or self._rejects >= self._max_rejects
+        )
+        if stamp_ns >= self.stamp_ns:  # newer than the last IMU sample: hold its input
+            _, yaw_rate, a_in, roll, pitch = self._last
+            dt = (stamp_ns - self.stamp_ns) * _NS
+            if dt > 0.0:
+                self._append(self.stamp_ns, _STEP, (stamp_ns, yaw_rate * dt, a_in, roll, pitch))
+        i = self._split_at(stamp_ns)
+        if stale:
+            v0, cov_v = np.zeros(3), np.eye(3) * self._v0_var
+            prior = velocity_prior(stamp_ns) if velocity_prior is not None else None
+            if prior is not None:
+                v0, cov_v = prior
+            why = "first detection" if not self.initialised else "re-initialised after tag loss or repeated rejections"
+            self.events.append(EstimatorEvent(stamp_ns, "ekf.bfi", "init", why))
+            hist.insert(i, [stamp_ns, _INIT, (frame, np.asarray(v0, float), np.asarray(cov_v, float)), None, None, None])
+            del hist[:i]  # nothing before a (re-)initialisation matters any more
+            i = 1
+            x, P, R_pad, t = np.zeros(6), np.eye(6), np.eye(3), stamp_ns
+            self.initialised = True
+            self.last_tag_ns = stamp_ns
+            self._rejects = 0
+            start = 0
+        else:
+            prev = hist[i - 1]  # i >= 1: stamp_ns >= hist[0][0]
+            x, P, R_pad = prev[3].copy(), prev[4].copy(), prev[5].copy()
+            t = self._apply(prev, x, P, R_pad, prev[0], gate=False)
+            start = i
+        new = None
+        if not stale:
+            new = [stamp_ns, _MEAS, frame, None, None, None]
+            hist.insert(i, new)
+        for entry in hist[start:]:
+            entry[3], entry[4], entry[5] = x.copy(), P.copy(), R_pad.copy()
+            t = self._apply(entry, x, P, R_pad, t, gate=entry is new)
+        self.x, self.P, self.R_Qp_M, self.stamp_ns = x, P, R_pad, max(t, self.stamp_ns)
+        return len(frame.tags) if stale else frame.accepted
+
+    def _split_at(self, t_ns: int) -> int:
+        """Index at which entries stamped ``t_ns`` go (after those at or before it), splitting the
+        prediction step that straddles ``t_ns`` so that the measurement falls between its halves."""
+        hist = self._hist
+        i = bisect.bisect_right(hist, t_ns, key=lambda e: e[0])
+        prev = hist[i - 1] if i > 0 else None
+        if prev is not None and prev[1] == _STEP and prev[2][0] > t_ns:
+            t1, dpsi, a_in, roll, pitch = prev[2]
+            frac = (t_ns - prev[0]) / float(t1 - prev[0])
+            prev[2] = (t_ns, dpsi * frac, a_in, roll, pitch)
+            # the second half's acceleration is expressed in the BFI at the split point
+            a2 = _rz_T(dpsi * frac) @ a_in
+            hist.insert(i, [t_ns, _STEP, (t1, dpsi * (1.0 - frac), a2, roll, pitch), None, None, None])
+            return i
+        return i
+
+    # ---------------------------------------------------------------- output
+    def state_at(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, P, R_Qp_M)`` propagated to ``stamp_ns`` with the last IMU input held; the filter is unchanged."""
+        x, P, R_pad = self.x.copy(), self.P.copy(), self.R_Qp_M.copy()
+        if self._last is not None and self.stamp_ns is not None and stamp_ns > self.stamp_ns:
+            _, yaw_rate, a_in, roll, pitch = self._last
+            dt = (stamp_ns - self.stamp_ns) * _NS
+            self._propagate(x, P, R_pad, dt, yaw_rate * dt, a_in, roll, pitch)
+        return x, P, R_pad
+
+    def relative_valid(self, stamp_ns: int) -> bool:
+        """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``."""
+        return self.initialised and self.last_tag_ns is not None and stamp_ns - self.last_tag_ns <= self.timeout_ns

@@ -1,0 +1,154 @@
+"""The ``ekf`` estimator: the paper's architecture (PAPER.md "Architecture: three stages").
+
+- Stages A-B: :class:`~shipnav.estimation.inertial.QuadInertialFilter` (quadrotor from GPS +
+  IMU) and :class:`~shipnav.estimation.inertial.ShipInertialFilter` (ship GPS antenna,
+  constant velocity), in the ENU frame E.
+- Stage C: :class:`~shipnav.estimation.bfi.BfiRelativeFilter`, the BFI relative filter of
+  paper eq. 24, from the tag detections and the IMU only; initialised from the first
+  detection with the velocity ``R_E_Qp^T (v_E_S - v_E_Q)`` of the inertial filters.
+
+What it reports (:class:`~shipnav.records.NavEstimate`): ``yaw_rad`` is the *reported*
+(magnetometer) yaw: this estimator cannot see the heading bias, so ``heading_bias_rad = 0``
+with the variance of the assumed bias spread (``heading_bias_std_deg``). ``p_E_S``/``v_E_S``
+are the ship GPS antenna's track. The quadrotor and ship covariances include the GPS bias
+variance (the filters track GPS-frame positions, see :mod:`shipnav.estimation.inertial`).
+``v_Qp_M`` is ``R_Qp_E (v_E_M - v_E_Q)``, the relative velocity resolved in BFI (see
+:mod:`shipnav.estimation.bfi`). ``relative_valid``: a tag was accepted within
+``mission.tag_loss_timeout_s``; the relative state keeps propagating past that but is
+reported invalid. Before the first detection the relative fields are zero with a huge
+covariance. ``estimate()`` returns None until the first quadrotor GPS fix.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shipnav.config import Scenario
+from shipnav.estimation.base import register_estimator
+from shipnav.estimation.bfi import BfiRelativeFilter
+from shipnav.estimation.common import PadLayout
+from shipnav.estimation.inertial import QuadInertialFilter, ShipInertialFilter
+from shipnav.frames import Datum, geodetic_to_enu
+from shipnav.models.camera import Camera
+from shipnav.records import (
+    AttitudeCommand,
+    EstimatorEvent,
+    GpsFix,
+    GpsSource,
+    GpsVelocity,
+    ImuSample,
+    NavEstimate,
+    Record,
+    TagDetections,
+)
+
+__all__ = ["EkfEstimator"]
+
+_UNKNOWN_VAR = 1e6
+
+
+class EkfEstimator:
+    """Inertial filters + BFI relative filter behind the :class:`~shipnav.estimation.base.Estimator` protocol."""
+
+    name = "ekf"
+    uses_truth = False
+
+    def __init__(self, scenario: Scenario) -> None:
+        cfg = scenario.estimator.ekf
+        self.quad = QuadInertialFilter(cfg, scenario.gps)
+        self.ship = ShipInertialFilter(cfg, scenario.ship_gps)
+        self.relative = BfiRelativeFilter(
+            cfg,
+            PadLayout.from_config(scenario.tag),
+            Camera.from_config(scenario.camera).T_Q_C,
+            scenario.quadrotor.mass_kg,
+            scenario.quadrotor.drag_coeff_Q,
+            scenario.mission.tag_loss_timeout_s,
+            scenario.imu.rate_hz,
+        )
+        self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
+        self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
+        self._yaw_reported = 0.0
+        self._events: list[EstimatorEvent] = []
+
+    # ---------------------------------------------------------------- input
+    def process(self, record: Record) -> None:
+        if isinstance(record, ImuSample):
+            R = record.R_E_Q_reported
+            self.quad.process_imu(record.stamp_ns, R, record.specific_force_Q_mps2)
+            self.relative.process_imu(record.stamp_ns, R, record.gyro_Q_radps, record.specific_force_Q_mps2, record.attitude_cov)
+            self._yaw_reported = math.atan2(float(R[1, 0]), float(R[0, 0]))
+        elif isinstance(record, TagDetections):
+            if record.detections:
+                self.relative.process_detections(record.stamp_ns, record.detections, self._velocity_prior)
+        elif isinstance(record, GpsFix):
+            p_E = geodetic_to_enu(record.lat_deg, record.lon_deg, record.alt_m, self.datum)
+            target = self.quad if record.source is GpsSource.QUAD else self.ship
+            target.process_fix(record.stamp_ns, p_E, record.cov_enu_m2)
+        elif isinstance(record, GpsVelocity):
+            target = self.quad if record.source is GpsSource.QUAD else self.ship
+            target.process_velocity(record.stamp_ns, record.v_E_mps, record.cov_m2ps2)
+        elif isinstance(record, AttitudeCommand):
+            self.relative.process_thrust(record.thrust_N)
+
+    def _velocity_prior(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``v_Qp_M = R_E_Qp^T (v_E_S - v_E_Q)`` from the inertial filters, rotated by the reported
+        yaw at the exposure time; its covariance adds the heading uncertainty ``sigma_psi^2 (e_z x v)(e_z x v)^T``."""
+        if not (self.quad.kf.initialised and self.ship.kf.initialised):
+            return None
+        rpy = self.relative.attitude.interpolate(stamp_ns)
+        yaw = rpy[2] if rpy is not None else self._yaw_reported
+        c, s = math.cos(yaw), math.sin(yaw)
+        R_Qp_E = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        v = R_Qp_E @ (self.ship.kf.x[3:] - self.quad.kf.x[3:])
+        cov = R_Qp_E @ (self.ship.kf.P[3:, 3:] + self.quad.kf.P[3:, 3:]) @ R_Qp_E.T
+        j = np.array([-v[1], v[0], 0.0])
+        return v, cov + self._heading_var * np.outer(j, j)
+
+    # --------------------------------------------------------------- output
+    def estimate(self, stamp_ns: int) -> NavEstimate | None:
+        if not self.quad.kf.initialised:
+            return None
+        xq, Pq = self.quad.kf.predicted(stamp_ns, self.quad.a_E)
+        if self.ship.kf.initialised:
+            xs, Ps = self.ship.kf.predicted(stamp_ns, self.ship.a_E)
+            cov_ship = self.ship.kf.reported_cov(Ps)
+        else:
+            xs, cov_ship = np.zeros(6), np.eye(6) * _UNKNOWN_VAR
+        rel = self.relative
+        if rel.initialised:
+            xr, Pr, R_Qp_M = rel.state_at(stamp_ns)
+        else:
+            xr, Pr, R_Qp_M = np.zeros(6), np.eye(6) * _UNKNOWN_VAR, np.eye(3)
+        return NavEstimate(
+            stamp_ns=stamp_ns,
+            p_E_Q=xq[:3],
+            v_E_Q=xq[3:],
+            yaw_rad=self._yaw_reported,
+            p_E_S=xs[:3],
+            v_E_S=xs[3:],
+            p_Qp_M=xr[:3],
+            v_Qp_M=xr[3:],
+            relative_valid=rel.relative_valid(stamp_ns),
+            heading_bias_rad=0.0,
+            cov_quad=self.quad.kf.reported_cov(Pq),
+            cov_ship=cov_ship,
+            cov_relative=Pr,
+            heading_bias_var_rad2=self._heading_var,
+            R_Qp_M=R_Qp_M,
+            inertial_valid=self.ship.kf.initialised,
+        )
+
+    def drain_events(self) -> list[EstimatorEvent]:
+        out = self._events + self.quad.kf.events + self.ship.kf.events + self.relative.events
+        out.sort(key=lambda e: e.stamp_ns)
+        self._events, self.quad.kf.events, self.ship.kf.events, self.relative.events = [], [], [], []
+        return out
+
+
+@register_estimator("ekf")
+def make_ekf(scenario: Scenario) -> EkfEstimator:
+    """The paper's EKF architecture for ``scenario``."""
+    return EkfEstimator(scenario)
