@@ -252,9 +252,10 @@ def _str_map(buf: Any, pos: int) -> tuple[dict[str, str], int]:
     return out, end
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]
+def _first_line(exc: BaseException, limit: int = 160) -> str:
+    """An exception's message on one line (multi-line parser messages joined), at most ``limit`` characters."""
+    text = " ".join(line.strip() for line in str(exc).splitlines() if line.strip()) or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class _McapFile:
@@ -316,13 +317,13 @@ class _McapFile:
         saw_data_end = False
         while pos < size:
             if pos + 9 > size:
-                self.problem = f"cut off at byte {pos} of {size}"
+                self.problem = f"cut off at byte {pos} of {size} (writer killed?)"
                 break
             opcode, length = _RECORD.unpack_from(buf, pos)
             body = pos + 9
             end = body + length
             if end > size:
-                self.problem = f"cut off inside a record at byte {pos} of {size}"
+                self.problem = f"cut off inside a record at byte {pos} of {size} (writer killed?)"
                 break
             if opcode == _OP_CHUNK:
                 try:

@@ -1,0 +1,88 @@
+"""``shipnav info LOG [--json]``: what a ROS 2 MCAP log holds, like ``ros2 bag info``.
+
+LOG is an ``.mcap`` file (shipnav's or any ROS 2 writer's, also a ``.partial`` file left
+by a killed run) or a rosbag2 directory (``metadata.yaml`` and its ``.mcap`` files).
+A truncated log is listed as far as it can be read, then reported on stderr with exit
+code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import sys
+
+from shipnav.errors import UsageError
+from shipnav.io.mcap_log import LogInfo, log_info
+from shipnav.records import NS_PER_S
+
+__all__ = ["add_parser", "format_info", "run"]
+
+_EPOCH_2000_NS = 946_684_800 * NS_PER_S  # stamps after 2000-01-01 are wall-clock times
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("info", help="summarise a ROS 2 MCAP log (topics, types, counts, rates)", description=__doc__)
+    parser.add_argument("log", metavar="LOG", help="an .mcap file or a rosbag2 directory")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(func=run)
+
+
+def _stamp(ns: int | None) -> str:
+    if ns is None:
+        return "-"
+    seconds = f"{ns // NS_PER_S}.{ns % NS_PER_S:09d}"
+    if ns < _EPOCH_2000_NS:
+        return f"{seconds} s"
+    utc = datetime.datetime.fromtimestamp(ns // NS_PER_S, tz=datetime.UTC)
+    return f"{utc:%Y-%m-%d %H:%M:%S}.{ns % NS_PER_S:09d} UTC ({seconds})"
+
+
+def _size(n: int) -> str:
+    value = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if value < 1024.0 or unit == "GiB":
+            return f"{n} B" if unit == "B" else f"{value:.1f} {unit}"
+        value /= 1024.0
+    return f"{n} B"
+
+
+def format_info(info: LogInfo) -> str:
+    """The text ``shipnav info`` prints."""
+    lines = [
+        f"Files:        {info.paths[0]}",
+        *[f"              {p}" for p in info.paths[1:]],
+        f"Size:         {_size(info.size_bytes)}",
+        f"Duration:     {info.duration_ns / NS_PER_S:.9f} s",
+        f"Start:        {_stamp(info.start_ns)}",
+        f"End:          {_stamp(info.end_ns)}",
+        f"Messages:     {info.message_count}",
+        f"Truncated:    {'yes' if info.truncated else 'no'}",
+        *[f"              {problem}" for problem in info.problems],
+        "Topics:",
+    ]
+    if info.topics:
+        name_w = max(len(n) for n in info.topics)
+        type_w = max(len(t.msgtype) for t in info.topics.values())
+        count_w = max(len(str(t.count)) for t in info.topics.values())
+        for name, t in info.topics.items():
+            rate = "-" if t.rate_hz is None else f"{t.rate_hz:.3f} Hz"
+            lines.append(f"  {name:<{name_w}}  {t.msgtype:<{type_w}}  {t.count:>{count_w}}  {rate}")
+    else:
+        lines.append("  (none)")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.log:
+        raise UsageError("LOG must not be empty")
+    info = log_info(args.log)
+    if args.json:
+        print(json.dumps(info.to_dict(), indent=2))
+    else:
+        print(format_info(info))
+    if info.truncated:
+        print(f"shipnav info: error: truncated log: {'; '.join(info.problems)}", file=sys.stderr)
+        return 2
+    return 0

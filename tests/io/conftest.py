@@ -1,0 +1,128 @@
+"""Shared fixtures of the log tests: one or more records of every type, and the sample bags."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shipnav.frames import Transform, so3_exp
+from shipnav.records import (
+    AttitudeCommand,
+    CameraImage,
+    CameraInfo,
+    EstimatorEvent,
+    GpsFix,
+    GpsSource,
+    GpsVelocity,
+    ImuSample,
+    MissionPhase,
+    NavEstimate,
+    Phase,
+    QuadTruth,
+    SensorBiasTruth,
+    ShipTruth,
+    TagDetection,
+    TagDetections,
+    WindTruth,
+)
+
+SHARED_ROS2 = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ros2"
+MS = 1_000_000
+
+
+def _spd(rng: np.random.Generator, n: int) -> np.ndarray:
+    A = rng.normal(size=(n, n))
+    return A @ A.T
+
+
+def make_records(seed: int = 0, seconds: float = 3.0) -> list:
+    """Every record type, at staggered stamps over ``seconds`` (IMU at 100 Hz), in write order."""
+    rng = np.random.default_rng(seed)
+
+    def rot() -> np.ndarray:
+        return so3_exp(rng.normal(size=3))
+
+    out: list = []
+    n_imu = int(seconds * 100)
+    for k in range(n_imu):
+        t = k * 10 * MS
+        out.append(ImuSample(t, rng.normal(size=3), rng.normal(size=3), rot(), _spd(rng, 3), _spd(rng, 3), _spd(rng, 3)))
+        if k % 10 == 3:
+            out.append(QuadTruth(t + 1, Transform(rot(), rng.normal(size=3) * 10), rng.normal(size=3) * 5, rng.normal(size=3)))
+            out.append(ShipTruth(t + 2, Transform(rot(), rng.normal(size=3) * 100), rng.normal(size=3) * 5, rng.normal(size=3) * 0.1))
+            out.append(WindTruth(t + 3, rng.normal(size=3) * 4))
+        if k % 20 == 5:
+            valid = bool(k % 40 == 5)
+            out.append(
+                NavEstimate(
+                    t + 4,
+                    rng.normal(size=3),
+                    rng.normal(size=3),
+                    float(rng.uniform(-3, 3)),
+                    rng.normal(size=3),
+                    rng.normal(size=3),
+                    rng.normal(size=3),
+                    rng.normal(size=3),
+                    valid,
+                    heading_bias_rad=float(rng.normal()),
+                    gps_bias_quad_E_m=rng.normal(size=3),
+                    gps_bias_ship_E_m=rng.normal(size=3),
+                    cov_quad=_spd(rng, 6),
+                    cov_ship=_spd(rng, 6),
+                    cov_relative=_spd(rng, 6),
+                    heading_bias_var_rad2=float(rng.uniform(0, 1)),
+                    R_Qp_M=rot(),
+                    inertial_valid=not valid,
+                )
+            )
+            out.append(AttitudeCommand(t + 5, *rng.normal(size=3).tolist(), float(rng.uniform(5, 20))))
+        if k % 20 == 7:
+            out.append(
+                GpsFix(t + 6, GpsSource.QUAD, 43.0 + rng.normal() * 1e-3, -80.0 + rng.normal() * 1e-3, 100 * rng.random(), _spd(rng, 3))
+            )
+            out.append(GpsFix(t + 7, GpsSource.SHIP, 43.0 + rng.normal() * 1e-3, -80.0 + rng.normal() * 1e-3, rng.normal(), _spd(rng, 3)))
+            out.append(GpsVelocity(t + 8, GpsSource.QUAD, rng.normal(size=3), _spd(rng, 3)))
+            out.append(GpsVelocity(t + 9, GpsSource.SHIP, rng.normal(size=3), _spd(rng, 3)))
+            out.append(
+                SensorBiasTruth(t + 10, float(rng.normal()), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3))
+            )
+        if k % 5 == 1 and k > 10:
+            # Detections are written when they arrive, 25 ms after exposure: out of log-time order.
+            dets = tuple(
+                TagDetection(
+                    family="tag16h5",
+                    tag_id=int(i),
+                    corners_px=rng.uniform(0, 400, size=(4, 2)),
+                    decision_margin=float(np.float32(rng.uniform(0, 100))),  # float32 field
+                    hamming=int(i % 2),
+                    T_C_M=Transform(rot(), rng.normal(size=3)) if i != 1 else None,
+                    center_px=rng.uniform(0, 400, size=2),
+                    homography=rng.normal(size=(3, 3)),
+                )
+                for i in range(k % 3)
+            )
+            out.append(TagDetections(t - 25 * MS, t, dets))
+        if k % 50 == 0:
+            out.append(CameraImage(t + 11, "png", bytes(rng.integers(0, 256, size=int(rng.integers(0, 500)), dtype=np.uint8))))
+            out.append(CameraInfo(t + 12, 376, 240, np.array([[300.0, 0, 187.5], [0, 300.0, 119.5], [0, 0, 1]]), rng.normal(size=5) * 0.01))
+        if k == 30:
+            out.append(MissionPhase(t + 13, Phase.ACQUIRE))
+        if k == 60:
+            out.append(MissionPhase(t + 13, Phase.DESCEND, "altitude 2.0 m: slow"))
+            out.append(EstimatorEvent(t + 14, "fgo", "gate", "tag 0 rejected: chi2 = 40.1"))
+            out.append(EstimatorEvent(t + 15, "ekf", "reset"))
+    return out
+
+
+@pytest.fixture
+def records() -> list:
+    return make_records()
+
+
+@pytest.fixture
+def shared_ros2() -> Path:
+    if not SHARED_ROS2.is_dir():
+        pytest.skip(f"sample ROS 2 bags not found at {SHARED_ROS2.resolve()} (../shared/data/ros2 from the repository root)")
+    return SHARED_ROS2.resolve()
