@@ -1,0 +1,233 @@
+"""Sensor models (PAPER.md "Sensor models"): IMU with reported attitude, GPS, synthetic AprilTag.
+
+Frames: ``E`` East-North-Up, ``Q`` quadrotor body, ``C`` camera, ``M`` landing pad. Each
+sensor owns its numpy Generator; measurements are built from the truth passed in.
+
+- First-order Gauss-Markov biases ``bdot = -b / tau + eps_b``, discretised exactly:
+  ``b+ = exp(-dt / tau) b + sigma sqrt(1 - exp(-2 dt / tau)) n`` (steady-state std sigma).
+- IMU: ``gyro = omega_Q + b_g + eps``, ``accel = R_E_Q^T (Pddot_E - g_vec) + b_a + eps`` with
+  ``g_vec = [0, 0, -g]`` (reads +g on body z at rest), constant biases drawn per run. The
+  autopilot's attitude ``R_E_Q_reported = Rz(b_psi + eps_psi) R_zyx(phi + eps_phi, theta + eps_theta, psi)``,
+  i.e. ZYX Euler angles with white noise on roll and pitch, and yaw offset by the magnetometer
+  bias ``b_psi = heading_bias_deg + g(t)``, g a Gauss-Markov process starting at 0.
+- GPS: ``y = P + b_P + eps_P`` reported as latitude/longitude/altitude around the datum,
+  ``cov_enu_m2 = diag(sigma_h^2, sigma_h^2, sigma_v^2)``; bias per axis Gauss-Markov
+  (horizontal std, horizontal std, vertical std); no fixes during outages (the bias walks on).
+- AprilTag (synthetic): the pose ``T_C_tag`` of each pad tag (axes of M, origin at the tag
+  centre) with position noise in C and a small-rotation attitude noise
+  ``R_meas = Exp(eps) R_C_tag``; corners projected from the noisy pose. Seen when all four
+  corners are in the image, the distance is at most ``range_per_size * size``, the angle
+  between the optical axis and the tag's (reversed) normal is at most ``max_off_axis_deg``,
+  not occluded and not dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shipnav.config import GpsConfig, ImuConfig, TagConfig
+from shipnav.frames import Datum, R_from_euler_zyx, Transform, euler_zyx_from_R, so3_exp
+from shipnav.models.camera import Camera
+from shipnav.models.quadrotor import GRAVITY_MPS2
+from shipnav.records import NS_PER_S, GpsFix, GpsSource, GpsVelocity, ImuSample, TagDetection, TagDetections
+
+__all__ = ["EnuGeodetic", "GaussMarkov", "GpsSensor", "ImuSensor", "TagSensor", "tag_corners_tag"]
+
+_WGS84_A = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+class GaussMarkov:
+    """A vector of independent first-order Gauss-Markov processes (exact discretisation)."""
+
+    def __init__(self, sigma: np.ndarray, tau_s: float, rng: np.random.Generator, initial: np.ndarray | None = None) -> None:
+        self.sigma = np.asarray(sigma, dtype=float)
+        self.tau_s = tau_s
+        self._rng = rng
+        self.value = self.sigma * rng.standard_normal(self.sigma.shape) if initial is None else np.array(initial, dtype=float)
+        self._dt = -1.0
+        self._phi = 0.0
+        self._scale = np.zeros_like(self.sigma)
+
+    def step(self, dt_s: float) -> np.ndarray:
+        if dt_s != self._dt:
+            self._dt = dt_s
+            self._phi = math.exp(-dt_s / self.tau_s)
+            self._scale = self.sigma * math.sqrt(-math.expm1(-2.0 * dt_s / self.tau_s))
+        self.value = self._phi * self.value + self._scale * self._rng.standard_normal(self.sigma.shape)
+        return self.value
+
+
+class ImuSensor:
+    """Gyro, accelerometer and the autopilot's attitude with its heading bias."""
+
+    def __init__(self, cfg: ImuConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self._rng = rng
+        self.gyro_bias_Q_radps = cfg.gyro_bias_std_radps * rng.standard_normal(3)
+        self.accel_bias_Q_mps2 = cfg.accel_bias_std_mps2 * rng.standard_normal(3)
+        self._heading_gm = GaussMarkov(np.array([math.radians(cfg.heading_bias_std_deg)]), cfg.heading_bias_tau_s, rng, np.zeros(1))
+        self._b0 = math.radians(cfg.heading_bias_deg)
+        self._noise = np.array(
+            [cfg.gyro_noise_std_radps] * 3
+            + [cfg.accel_noise_std_mps2] * 3
+            + [math.radians(cfg.attitude_noise_std_deg)] * 2
+            + [math.radians(cfg.yaw_noise_std_deg)]
+        )
+        self._gyro_cov = _frozen(np.eye(3) * cfg.gyro_noise_std_radps**2)
+        self._accel_cov = _frozen(np.eye(3) * cfg.accel_noise_std_mps2**2)
+        self._att_cov = _frozen(np.diag(self._noise[6:9] ** 2))
+        self.period_s = 1.0 / cfg.rate_hz
+
+    @property
+    def heading_bias_rad(self) -> float:
+        return self._b0 + float(self._heading_gm.value[0])
+
+    def sample(self, stamp_ns: int, dt_s: float, R_E_Q: np.ndarray, omega_Q: np.ndarray, accel_E: np.ndarray) -> ImuSample:
+        """One sample from the truth at ``stamp_ns``; ``dt_s`` since the previous one (bias walk)."""
+        self._heading_gm.step(dt_s)
+        n = self._noise * self._rng.standard_normal(9)
+        gyro = omega_Q + self.gyro_bias_Q_radps + n[0:3]
+        f_E = np.array([accel_E[0], accel_E[1], accel_E[2] + GRAVITY_MPS2])
+        accel = R_E_Q.T @ f_E + self.accel_bias_Q_mps2 + n[3:6]
+        roll, pitch, yaw = euler_zyx_from_R(R_E_Q)
+        R_rep = R_from_euler_zyx(roll + n[6], pitch + n[7], yaw + self.heading_bias_rad + n[8])
+        return ImuSample(stamp_ns, gyro, accel, R_rep, self._gyro_cov, self._accel_cov, self._att_cov)
+
+
+class EnuGeodetic:
+    """Fast ENU -> WGS-84 geodetic around one datum (same result as :func:`shipnav.frames.enu_to_geodetic`).
+
+    ENU -> ECEF by the datum's rotation, then ECEF -> geodetic by fixed-point iteration
+    ``phi = atan2(Z, p (1 - e^2 N / (N + h)))`` (converged to well below a micrometre near the surface).
+    """
+
+    def __init__(self, datum: Datum) -> None:
+        lat, lon = math.radians(datum.lat_deg), math.radians(datum.lon_deg)
+        self._sl, self._cl, self._so, self._co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+        n = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * self._sl**2)
+        self._x0 = (n + datum.alt_m) * self._cl * self._co
+        self._y0 = (n + datum.alt_m) * self._cl * self._so
+        self._z0 = (n * (1.0 - _WGS84_E2) + datum.alt_m) * self._sl
+
+    def __call__(self, p_E: np.ndarray) -> tuple[float, float, float]:
+        e, n, u = float(p_E[0]), float(p_E[1]), float(p_E[2])
+        sl, cl, so, co = self._sl, self._cl, self._so, self._co
+        x = self._x0 - so * e - sl * co * n + cl * co * u
+        y = self._y0 + co * e - sl * so * n + cl * so * u
+        z = self._z0 + cl * n + sl * u
+        p = math.hypot(x, y)
+        lat = math.atan2(z, p * (1.0 - _WGS84_E2))
+        h = 0.0
+        for _ in range(5):
+            s = math.sin(lat)
+            nn = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * s * s)
+            h = p / math.cos(lat) - nn
+            lat = math.atan2(z, p * (1.0 - _WGS84_E2 * nn / (nn + h)))
+        return math.degrees(lat), math.degrees(math.atan2(y, x)), h
+
+
+class GpsSensor:
+    """A GPS receiver (quadrotor or ship): fixes around the datum, optional velocity, outages."""
+
+    def __init__(self, cfg: GpsConfig, source: GpsSource, datum: Datum, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.source = source
+        self.datum = datum
+        self._to_geodetic = EnuGeodetic(datum)
+        self._rng = rng
+        sh, sv = cfg.bias_std_m
+        initial = None if cfg.initial_bias_E_m is None else np.asarray(cfg.initial_bias_E_m, dtype=float)
+        self.bias = GaussMarkov(np.array([sh, sh, sv]), cfg.bias_tau_s, rng, initial)
+        nh, nv = cfg.noise_std_m
+        self._noise = np.array([nh, nh, nv])
+        self._cov = _frozen(np.diag(self._noise**2))
+        self._vel_cov = _frozen(np.eye(3) * cfg.velocity_noise_std_mps**2)
+        self.period_s = 1.0 / cfg.rate_hz
+
+    @property
+    def bias_E_m(self) -> np.ndarray:
+        return self.bias.value.copy()
+
+    def in_outage(self, t_s: float) -> bool:
+        return any(a <= t_s < b for a, b in self.cfg.outages_s)
+
+    def sample(self, stamp_ns: int, dt_s: float, p_E: np.ndarray, v_E: np.ndarray) -> list[GpsFix | GpsVelocity]:
+        """The records of one epoch (none in an outage or when disabled); the bias walks regardless."""
+        bias = self.bias.step(dt_s)
+        noise = self._rng.standard_normal(6)
+        if not self.cfg.enabled or self.in_outage(stamp_ns / NS_PER_S):
+            return []
+        lat, lon, alt = self._to_geodetic(p_E + bias + self._noise * noise[:3])
+        out: list[GpsFix | GpsVelocity] = [GpsFix(stamp_ns, self.source, lat, lon, alt, self._cov)]
+        if self.cfg.velocity:
+            out.append(GpsVelocity(stamp_ns, self.source, v_E + self.cfg.velocity_noise_std_mps * noise[3:], self._vel_cov))
+        return out
+
+
+def tag_corners_tag(size_m: float) -> np.ndarray:
+    """Corners in the tag frame (axes of M), AprilTag order: bottom-left, bottom-right, top-right, top-left
+    as seen from above with +y (forward) up the tag."""
+    h = 0.5 * size_m
+    return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+
+
+class TagSensor:
+    """Synthetic AprilTag detector: noisy pad-tag poses in C, with visibility and latency."""
+
+    def __init__(self, cfg: TagConfig, camera: Camera, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.camera = camera
+        self._rng = rng
+        self.T_C_Q = camera.T_Q_C.inverse()
+        self._tags = [(t.tag_id, t.size_m, np.array([t.offset_M_m[0], t.offset_M_m[1], 0.0]), tag_corners_tag(t.size_m)) for t in cfg.pad]
+        self._cos_off_axis = math.cos(math.radians(cfg.max_off_axis_deg))
+        self.latency_ns = round(cfg.latency_s * NS_PER_S)
+        self._att_std = math.radians(cfg.attitude_noise_std_deg)
+
+    def occluded(self, t_s: float) -> bool:
+        return any(a <= t_s < b for a, b in self.cfg.occlusions_s)
+
+    def visible(self, T_C_tag: Transform, size_m: float, corners_tag: np.ndarray) -> bool:
+        """Geometric visibility of one tag (all corners in the image, range, obliqueness)."""
+        if float(np.linalg.norm(T_C_tag.p)) > self.cfg.range_per_size * size_m:
+            return False
+        if -float(T_C_tag.R[2, 2]) < self._cos_off_axis:
+            return False
+        return bool(np.all(self.camera.in_view(T_C_tag @ corners_tag)))
+
+    def detect(self, stamp_ns: int, T_E_Q: Transform, T_E_M: Transform) -> TagDetections:
+        """The frame exposed at ``stamp_ns``, delivered ``latency_s`` later."""
+        T_C_M = self.T_C_Q @ T_E_Q.inverse() @ T_E_M
+        draws = self._rng.standard_normal((len(self._tags), 6))
+        drops = self._rng.uniform(size=len(self._tags))
+        found: list[TagDetection] = []
+        if not self.occluded(stamp_ns / NS_PER_S):
+            for i, (tag_id, size, offset, corners) in enumerate(self._tags):
+                T_C_tag = Transform(T_C_M.R, T_C_M.R @ offset + T_C_M.p)
+                if not self.visible(T_C_tag, size, corners) or drops[i] < self.cfg.dropout_prob:
+                    continue
+                R_meas = so3_exp(self._att_std * draws[i, 3:]) @ T_C_tag.R
+                p_meas = T_C_tag.p + self.cfg.position_noise_std_m * draws[i, :3]
+                found.append(self._detection(tag_id, size, corners, Transform(R_meas, p_meas)))
+        return TagDetections(stamp_ns, stamp_ns + self.latency_ns, tuple(found))
+
+    def _detection(self, tag_id: int, size: float, corners: np.ndarray, T: Transform) -> TagDetection:
+        K = self.camera.K
+        corners_px = self.camera.project(T @ corners)
+        center_px = self.camera.project(T.p)
+        # homography of the AprilTag library: tag coords (x, y) in [-1, 1], y down the tag
+        h = 0.5 * size
+        H = K @ np.column_stack([T.R[:, 0] * h, -T.R[:, 1] * h, T.p])
+        H = H / H[2, 2]
+        side_px = float(np.mean(np.linalg.norm(np.roll(corners_px, -1, axis=0) - corners_px, axis=1)))
+        margin = min(250.0, 4.0 * side_px)  # grows with the tag's size in pixels, like the real detector's
+        return TagDetection(self.cfg.family, tag_id, corners_px, margin, 0, T, center_px, H)
