@@ -36,6 +36,7 @@ __all__ = [
     "Scenario",
     "ScenarioInfo",
     "ShipConfig",
+    "SimConfig",
     "TagConfig",
     "TouchdownConfig",
     "WindConfig",
@@ -160,6 +161,7 @@ class QuadrotorConfig(Section):
     disturbance_force_std_N: float = param(0.05, "white disturbance force D_E, per axis", ge=0.0)
     disturbance_moment_std_Nm: float = param(0.002, "white disturbance moment D_Q, per axis", ge=0.0)
     physics_dt_s: float = param(0.0025, "fixed physics step", gt=0.0, le=0.01)
+    foot_radius_m: float = param(0.15, "the feet sit on a circle of this radius about body z, leg_height_m below the CG", ge=0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,7 +245,7 @@ class GpsConfig(Section):
     enabled: bool = param(True, "the receiver reports at all")
     rate_hz: float = param(10.0, "fix rate", gt=0.0)
     noise_std_m: Vec2 = param((0.5, 1.0), "white noise std (horizontal, vertical)", ge=0.0, length=2)
-    bias_std_m: Vec2 = param((3.0, 4.0), "steady-state std of the Gauss-Markov bias (horizontal per axis, vertical)", ge=0.0, length=2)
+    bias_std_m: Vec2 = param((3.5, 4.0), "steady-state std of the Gauss-Markov bias (horizontal per axis, vertical)", ge=0.0, length=2)
     bias_tau_s: float = param(300.0, "correlation time of the bias", gt=0.0)
     initial_bias_E_m: Vec3 | None = param(None, "bias at t = 0; unset draws it from the stationary distribution")
     velocity: bool = param(False, "also report velocity")
@@ -412,6 +414,14 @@ class EstimatorConfig(Section):
 
 
 @dataclass(frozen=True, slots=True)
+class SimConfig(Section):
+    """[sim]: how the truth simulator steps and records."""
+
+    truth_rate_hz: float = param(50.0, "rate of the truth records (quadrotor, ship, wind, sensor biases)", gt=0.0)
+    wind_rate_hz: float = param(50.0, "update rate of the Dryden gust filter (held between updates)", gt=0.0)
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario(Section):
     """A whole scenario: one TOML file (``datasets/scenarios/*.toml``)."""
 
@@ -431,8 +441,14 @@ class Scenario(Section):
     mission: MissionConfig = param(MissionConfig, "mission state machine")
     touchdown: TouchdownConfig = param(TouchdownConfig, "touchdown")
     estimator: EstimatorConfig = param(EstimatorConfig, "estimators")
+    sim: SimConfig = param(SimConfig, "truth simulator")
 
     def check(self) -> None:
+        if self.inner_loop.rate_hz * self.quadrotor.physics_dt_s > 1.0 + 1e-9:
+            raise ConfigError(
+                f"inner_loop.rate_hz ({self.inner_loop.rate_hz}) must be <= 1 / quadrotor.physics_dt_s "
+                f"({1.0 / self.quadrotor.physics_dt_s:g}): the inner loop runs on physics steps"
+            )
         if self.ship.speed_mps >= self.control.approach_speed_mps:
             raise ConfigError(
                 f"ship.speed_mps ({self.ship.speed_mps}) must be below control.approach_speed_mps "
