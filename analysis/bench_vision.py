@@ -137,6 +137,8 @@ def main() -> None:
             f"  detect: {1e3 * np.median(t_all):.2f} ms/frame median, {1e3 * np.percentile(t_all, 95):.2f} ms p95;"
             f" pose {1e3 * np.median(t_pose) if t_pose else float('nan'):.3f} ms/tag"
         )
+        total = np.median(t_render) + np.median(t_all) + (np.median(t_pose) if t_pose else 0.0)
+        print(f"  render + detect + pose: {1e3 * total:.2f} ms/frame (sum of medians, one core)")
         if name == "apriltag3":
             print("  decision-margin sweep: detected % per range, farthest >= 90 %, false positives")
             for m in MARGINS:
