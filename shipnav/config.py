@@ -395,7 +395,7 @@ class FgoConfig(Section):
         (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
     )
     ship_linear_accel_psd: Vec3 = param(
-        (0.2, 0.2, 1.0), "WNOA power spectral density of the ship's body acceleration (x, y, z)", gt=0.0, length=3
+        (0.02, 0.02, 1.0), "WNOA power spectral density of the ship's body acceleration (x, y, z)", gt=0.0, length=3
     )
     marginalize_quantum_s: float = param(0.5, "smoother timestamps are quantised to this, so marginalisation is batched", gt=0.0)
     relinearize_threshold: float = param(0.1, "ISAM2 relinearisation threshold", gt=0.0)

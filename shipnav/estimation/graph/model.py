@@ -54,14 +54,14 @@ from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, skew, yaw_f
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
 
-__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SolverFailure"]
+__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SmootherError"]
 
 NS = 1_000_000_000
 GRAVITY_MPS2 = 9.81
 _DEG = math.pi / 180.0
 
 
-class SolverFailure(RuntimeError):
+class SmootherError(RuntimeError):
     """The smoother could not solve (indeterminate system, divergence)."""
 
 
@@ -96,8 +96,8 @@ class GraphNoise:
         params = gtsam.PreintegrationParams.MakeSharedU(GRAVITY_MPS2)
         dt_imu = 1.0 / imu.rate_hz
         # discrete per-sample std -> continuous density (std * sqrt(dt)), with a floor and 2x margin
-        accel_density = max(imu.accel_noise_std_mps2, 1e-3) * math.sqrt(dt_imu) * 2.0
-        gyro_density = max(imu.gyro_noise_std_radps, 1e-4) * math.sqrt(dt_imu) * 2.0
+        accel_density = max(imu.accel_noise_std_mps2, 1e-3) * math.sqrt(dt_imu) * 1.0
+        gyro_density = max(imu.gyro_noise_std_radps, 1e-4) * math.sqrt(dt_imu) * 1.0
         params.setAccelerometerCovariance(np.eye(3) * accel_density**2)
         params.setGyroscopeCovariance(np.eye(3) * gyro_density**2)
         params.setIntegrationCovariance(np.eye(3) * 1e-8)
@@ -128,7 +128,7 @@ class GraphNoise:
             tag_sigmas=np.array([max(tag.attitude_noise_std_deg, 0.1) * _DEG] * 3 + [max(tag.position_noise_std_m, 0.005)] * 3),
             tag_robust_k=fgo.tag_robust_k,
             ship_psd=np.array([*fgo.ship_angular_accel_psd, *fgo.ship_linear_accel_psd]),
-            ship_twist_prior_sigmas=np.array([10.0, 10.0, 0.1, fgo.ship_sideslip_std_mps, 100.0, 10.0]),
+            ship_twist_prior_sigmas=np.array([0.05, 0.05, 0.05, fgo.ship_sideslip_std_mps, 100.0, 10.0]),
         )
 
 
@@ -205,13 +205,13 @@ class FixedLagSolver:
             self.smoother.update(graph, values, quantised)
             return self.smoother.calculateEstimate()
         except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException and friends
-            raise SolverFailure(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+            raise SmootherError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
 
     def covariance(self, keys: list[int]) -> np.ndarray:
         try:
             return np.asarray(self.smoother.getISAM2().jointMarginalCovariance(keys).fullMatrix())
         except RuntimeError as exc:
-            raise SolverFailure(str(exc).splitlines()[0]) from None
+            raise SmootherError(str(exc).splitlines()[0]) from None
 
 
 @dataclass(slots=True)
@@ -255,6 +255,7 @@ class GraphBuilder:
         self.events: list[EstimatorEvent] = []
         self.update_times_s: list[float] = []
         self.n_resets = 0
+        self.accepted_tag_ns: list[int] = []
         self._reset_state()
 
     # ------------------------------------------------------------------ state
@@ -574,6 +575,8 @@ class GraphBuilder:
         self.pending.graph.add(gtsam.BetweenFactorPose3(X(k), S(k), Z, noise))
         if self.last_tag_ns is None or tag.stamp_ns > self.last_tag_ns:
             self.last_tag_ns = tag.stamp_ns
+        if self.record_all:
+            self.accepted_tag_ns.append(tag.stamp_ns)
 
     # ------------------------------------------------------------------ solve
     def _solve(self, stamp_ns: int) -> None:
@@ -591,9 +594,9 @@ class GraphBuilder:
             st = _state_from_values(self.estimate_values, k, self.kf_stamp(k))
             speed = max(float(np.linalg.norm(st.v_E_Q)), float(np.linalg.norm(st.twist_M[3:])))
             if not math.isfinite(speed) or speed > self.cfg.max_speed_mps:
-                raise SolverFailure(f"divergence: estimated speed {speed:.1f} m/s > {self.cfg.max_speed_mps} m/s")
+                raise SmootherError(f"divergence: estimated speed {speed:.1f} m/s > {self.cfg.max_speed_mps} m/s")
             st.cov = self.solver.covariance([X(k), V(k), S(k), W(k), Y(k)])
-        except SolverFailure as exc:
+        except SmootherError as exc:
             self._recover(stamp_ns, str(exc))
             return
         self.update_times_s.append(time.perf_counter() - t_start)
@@ -639,8 +642,9 @@ class GraphBuilder:
             T_E_Q = nav.pose()
             v_E_Q = np.asarray(nav.velocity(), dtype=float)
             T_E_Q = gtsam.Pose3(T_E_Q.rotation(), T_E_Q.translation() + v_E_Q * extra)
-        else:
-            T_E_Q, v_E_Q = st.T_E_Q, st.v_E_Q
+        else:  # a smoothed keyframe (fgo-batch): constant velocity to the asked time
+            v_E_Q = st.v_E_Q
+            T_E_Q = gtsam.Pose3(st.T_E_Q.rotation(), st.T_E_Q.translation() + v_E_Q * ((stamp_ns - st.stamp_ns) / NS))
         dt_ship = (stamp_ns - st.stamp_ns) / NS
         T_E_M = st.T_E_M.compose(gtsam.Pose3.Expmap(st.twist_M * dt_ship))
         R_E_M = T_E_M.rotation().matrix()

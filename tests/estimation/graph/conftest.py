@@ -84,7 +84,7 @@ def make_run(
     for i in range(n_imu):
         t = i * dt_imu
         T = _quad(t)
-        v, a = _deriv(lambda s: _quad(s).p, t)
+        _, a = _deriv(lambda s: _quad(s).p, t)
         Rp, Rm = _quad(t + 1e-5).R, _quad(t - 1e-5).R
         omega = so3_log(Rm.T @ Rp) / 2e-5
         f = T.R.T @ (a + np.array([0, 0, G]))

@@ -1,0 +1,84 @@
+"""``shipnav estimate LOG --estimator NAME -o OUT.mcap``: re-run an estimator over a recorded log.
+
+Reads the measurements of LOG (any ROS 2 MCAP whose topics carry the needed message
+types; map topic names with ``--topic imu=/mavros/imu/data`` or ``--topic-map FILE``, a
+TOML file of ``role = "/topic"`` lines) and writes the estimator's estimates (Odometry
+for quadrotor and ship, PoseWithCovarianceStamped for the relative pose, the biases in
+``/estimate/nav``) and its events to OUT. LOG is never modified.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from shipnav.errors import UsageError
+from shipnav.evaluation.offline import OfflineResult, load_topic_map, run_estimator_over_log
+
+__all__ = ["add_parser", "format_result", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("estimate", help="run an estimator over a recorded log, write its estimates", description=__doc__)
+    parser.add_argument("log", metavar="LOG", help="an .mcap file or a rosbag2 directory")
+    parser.add_argument("--estimator", "-e", required=True, metavar="NAME", help="estimator name (ekf, fgo, fgo-batch, ...)")
+    parser.add_argument("-o", "--output", required=True, metavar="OUT.mcap", help="the new log to write")
+    parser.add_argument("--scenario", metavar="NAME|FILE", help="sensor models to assume (default: the one recorded in LOG)")
+    parser.add_argument("--topic", action="append", default=[], metavar="ROLE=TOPIC", help="map a role to a topic (repeatable)")
+    parser.add_argument("--topic-map", metavar="FILE", help="TOML file of role = '/topic' lines")
+    parser.add_argument("--rate", type=float, default=20.0, metavar="HZ", help="estimate output rate (default 20)")
+    parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def _topic_map(args: argparse.Namespace) -> dict[str, str]:
+    mapping = load_topic_map(args.topic_map) if args.topic_map else {}
+    for item in args.topic:
+        role, sep, topic = item.partition("=")
+        if not sep or not role or not topic.startswith("/"):
+            raise UsageError(f"--topic expects ROLE=/topic, got {item!r}")
+        mapping[role] = topic
+    return mapping
+
+
+def format_result(r: OfflineResult) -> str:
+    speed = r.log_duration_s / r.wall_s if r.wall_s > 0 else float("inf")
+    events = ", ".join(f"{k} {v}" for k, v in sorted(r.event_counts.items())) or "none"
+    return (
+        f"{r.estimator}: {r.n_estimates} estimates from {r.n_measurements} measurements "
+        f"({r.log_duration_s:.1f} s of log in {r.wall_s:.1f} s, {speed:.1f}x real time) -> {r.output}\nevents: {events}"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    bar = None
+    progress = None
+    if not args.no_progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=0, unit="msg", desc=args.estimator, file=sys.stderr)
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    try:
+        result = run_estimator_over_log(
+            args.log,
+            args.estimator,
+            args.output,
+            scenario=args.scenario,
+            topic_map=_topic_map(args),
+            rate_hz=args.rate,
+            force=args.force,
+            progress=progress,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    for w in result.warnings:
+        print(f"shipnav estimate: warning: {w}", file=sys.stderr)
+    print(format_result(result))
+    return 0

@@ -1,0 +1,144 @@
+"""``fgo-batch``: the graph of :mod:`shipnav.estimation.graph.model` solved over the whole log.
+
+Offline smoothing, the reference for comparisons. A causal pass (the ``fgo`` fixed-lag
+smoother) builds every factor and provides the initial values; then the whole graph is
+solved by Gauss-Newton iterations driven from Python (``linearize`` + sparse QR/Cholesky
+elimination + ``retract``): gtsam's own optimisers copy the whole Values at every Python
+``CustomFactor`` call, which is O(n) per factor and ruinous over a long log.
+
+Through the :class:`~shipnav.estimation.base.Estimator` protocol it is a smoother, not
+a filter: ``estimate(stamp)`` solves (lazily, once per new data) the graph of everything
+processed so far, so feed the whole log first (:func:`shipnav.evaluation.offline.run_estimator_over_log`
+does). Covariances are not computed for the batch solution (zeros).
+"""
+
+from __future__ import annotations
+
+import bisect
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import X
+
+from shipnav.config import Scenario
+from shipnav.estimation.base import register_estimator
+from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _state_from_values
+from shipnav.records import EstimatorEvent, NavEstimate, Record
+
+__all__ = ["FgoBatchEstimator", "create_fgo_batch", "gauss_newton"]
+
+
+def gauss_newton(
+    graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, iterations: int, rtol: float = 1e-6
+) -> tuple[gtsam.Values, float]:
+    """Gauss-Newton with step halving on ``graph`` from ``values``; returns (values, final error).
+
+    Each step solves ``min ||A d - b||^2`` of the linearised graph (COLAMD ordering,
+    multifrontal elimination; QR when Cholesky finds the system indeterminate).
+    """
+    error = graph.error(values)
+    for _ in range(iterations):
+        linear = graph.linearize(values)
+        try:
+            delta = linear.optimize()
+        except RuntimeError:
+            ordering = gtsam.Ordering.ColamdGaussianFactorGraph(linear)
+            delta = linear.eliminateMultifrontal(ordering, gtsam.EliminateQR).optimize()
+        step = 1.0
+        while True:
+            candidate = values.retract(delta if step == 1.0 else delta.scale(step))
+            new_error = graph.error(candidate)
+            if new_error <= error or step < 1e-3:
+                break
+            step *= 0.5
+        if new_error > error:
+            break
+        converged = error - new_error <= rtol * max(error, 1e-12)
+        values, error = candidate, new_error
+        if converged:
+            break
+    return values, error
+
+
+class FgoBatchEstimator:
+    """The ``fgo-batch`` estimator (see the module docstring)."""
+
+    name = "fgo-batch"
+    offline = True  # needs the whole log before estimates mean anything
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.builder = GraphBuilder(scenario, self.name, record_all=True)
+        self._solved: dict[int, KeyframeState] | None = None
+        self._n_solved = -1
+        self.final_error: float | None = None
+
+    def process(self, record: Record) -> None:
+        self.builder.process(record)
+
+    def solve(self) -> None:
+        """Solve the whole graph of everything processed so far (no-op when nothing changed)."""
+        b = self.builder
+        if b.k_latest == self._n_solved:
+            return
+        values = gtsam.Values(b.all_values)  # initial guesses, then the causal pass's latest estimates
+        for st in b.history.values():
+            if values.exists(X(st.k)):
+                _update_state(values, st)
+        try:
+            solved, self.final_error = gauss_newton(b.all_factors, values, self.scenario.estimator.fgo.batch_iterations)
+        except RuntimeError as exc:
+            b._event(
+                b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({str(exc).splitlines()[0]}); using the causal estimates"
+            )
+            solved = values
+        self._solved = {}
+        for k in range(b.k_latest + 1):
+            if solved.exists(X(k)):
+                self._solved[k] = _state_from_values(solved, k, b.kf_stamp(k))
+        self._n_solved = b.k_latest
+
+    def estimate(self, stamp_ns: int) -> NavEstimate | None:
+        b = self.builder
+        if b.t0_ns is None or not b.initialized:
+            return None
+        self.solve()
+        assert self._solved is not None
+        k = max(0, min(b.k_latest, round((stamp_ns - b.t0_ns) / b.dt_ns)))
+        st = self._solved.get(k)
+        if st is None:
+            return None
+        est = b.nav_estimate(stamp_ns, st)
+        if est is None:
+            return None
+        timeout = b.relative_timeout_ns
+        i = bisect.bisect_left(b.accepted_tag_ns, stamp_ns)
+        near = [b.accepted_tag_ns[j] for j in (i - 1, i) if 0 <= j < len(b.accepted_tag_ns)]
+        valid = any(abs(t - stamp_ns) <= timeout for t in near)
+        fields = {f: getattr(est, f) for f in est.__slots__}  # type: ignore[attr-defined]
+        fields.update(relative_valid=valid, cov_quad=np.zeros((6, 6)), cov_ship=np.zeros((6, 6)), cov_relative=np.zeros((6, 6)))
+        fields["heading_bias_var_rad2"] = 0.0
+        return NavEstimate(**fields)
+
+    def drain_events(self) -> list[EstimatorEvent]:
+        events, self.builder.events = self.builder.events, []
+        return events
+
+
+def _update_state(values: gtsam.Values, st: KeyframeState) -> None:
+    from gtsam.symbol_shorthand import B, G, H, S, V, W, Y
+
+    k = st.k
+    values.update(X(k), st.T_E_Q)
+    values.update(V(k), np.asarray(st.v_E_Q, dtype=float))
+    values.update(B(k), st.imu_bias)
+    values.update(S(k), st.T_E_M)
+    values.update(W(k), np.asarray(st.twist_M, dtype=float))
+    values.update(G(k), np.asarray(st.gps_bias_quad, dtype=float))
+    values.update(H(k), np.asarray(st.gps_bias_ship, dtype=float))
+    values.update(Y(k), float(st.heading_bias))
+
+
+@register_estimator("fgo-batch")
+def create_fgo_batch(scenario: Scenario) -> FgoBatchEstimator:
+    return FgoBatchEstimator(scenario)

@@ -1,0 +1,178 @@
+"""Run any registered estimator over a recorded log and write its estimates to a new log.
+
+The library side of ``shipnav estimate`` (DESIGN.md "Offline log processing"). The input
+log is only read. Measurement records (IMU, GPS, tag detections, camera info) are fed
+to the estimator in log-time order, exactly as in a live run; its
+:class:`~shipnav.records.NavEstimate` is written at ``rate_hz`` (the writer adds the
+standard views: Odometry for quadrotor and ship, PoseWithCovarianceStamped for the
+relative pose), together with its :class:`~shipnav.records.EstimatorEvent` s. Offline
+estimators (``offline = True``, e.g. ``fgo-batch``) see the whole log before they are
+asked for estimates.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from shipnav.config import Scenario
+from shipnav.errors import ConfigError, LogError
+from shipnav.estimation.base import create_estimator
+from shipnav.io.mcap_log import LogReader, LogWriter
+from shipnav.io.ros_convert import ROLE_TOPICS
+from shipnav.io.scenario import load_scenario, parse_scenario
+from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsVelocity, ImuSample, NavEstimate, TagDetections
+
+__all__ = ["OfflineResult", "load_topic_map", "run_estimator_over_log"]
+
+_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, TagDetections, CameraInfo)
+_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info")
+
+
+@dataclass(frozen=True, slots=True)
+class OfflineResult:
+    """What one offline run did."""
+
+    estimator: str
+    output: str
+    n_measurements: int
+    n_estimates: int
+    n_events: int
+    wall_s: float
+    log_duration_s: float
+    warnings: tuple[str, ...] = ()
+    event_counts: dict[str, int] = field(default_factory=dict)
+
+
+def load_topic_map(path: str | os.PathLike[str]) -> dict[str, str]:
+    """A topic mapping file: TOML ``role = "/topic"`` lines (e.g. ``imu = "/mavros/imu/data"``)."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read topic map: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    for role, topic in data.items():
+        if role not in ROLE_TOPICS:
+            raise ConfigError(f"{p}: unknown role {role!r}; known roles: {', '.join(ROLE_TOPICS)}")
+        if not isinstance(topic, str) or not topic.startswith("/"):
+            raise ConfigError(f"{p}: {role} must be a topic name starting with '/', got {topic!r}")
+    return dict(data)
+
+
+def _scenario_of(reader: LogReader, scenario: Scenario | str | os.PathLike[str] | None) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if scenario is not None:
+        return load_scenario(scenario)
+    if reader.scenario_toml is not None:
+        try:
+            return parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{reader.path} (recorded scenario)")
+        except tomllib.TOMLDecodeError as exc:
+            raise LogError(f"{reader.path}: recorded scenario is not valid TOML: {exc}") from None
+    return Scenario()
+
+
+def run_estimator_over_log(
+    log_path: str | os.PathLike[str],
+    estimator_name: str,
+    out_path: str | os.PathLike[str],
+    *,
+    scenario: Scenario | str | os.PathLike[str] | None = None,
+    topic_map: dict[str, str] | None = None,
+    rate_hz: float = 20.0,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> OfflineResult:
+    """Run ``estimator_name`` over the measurements of ``log_path``; write estimates and events to ``out_path``.
+
+    ``scenario``: the scenario (or its name/path) whose sensor models the estimator uses;
+    by default the one recorded in the log, else the built-in defaults. ``topic_map``:
+    role -> topic (see :meth:`LogReader.records`). ``progress(done, total)`` is called
+    as messages are consumed. Raises :class:`LogError` when the log has no IMU topic
+    (naming the topics it found) or when ``out_path`` is the input.
+    """
+    if not rate_hz > 0.0:
+        raise ConfigError(f"rate_hz must be > 0, got {rate_hz!r}")
+    log_path, out_path = Path(log_path), Path(out_path)
+    if out_path.exists() and log_path.exists() and out_path.resolve() == log_path.resolve():
+        raise LogError(f"{out_path}: is the input log; the input is never modified, choose another output")
+    t_wall = time.perf_counter()
+    warnings: list[str] = []
+    with LogReader(log_path) as reader:
+        sc = _scenario_of(reader, scenario)
+        roles = {**ROLE_TOPICS, **(topic_map or {})}
+        present = reader.topics()
+        if roles["imu"] not in present:
+            found = ", ".join(f"{name} ({info.msgtype})" for name, info in present.items()) or "none"
+            raise LogError(f"{log_path}: no IMU topic {roles['imu']} (map one with --topic imu=TOPIC); topics found: {found}")
+        if roles["tag"] not in present:
+            warnings.append(f"{log_path}: no tag topic {roles['tag']}: running GPS/IMU only")
+        topics = [roles[r] for r in _MEASUREMENT_ROLES if roles[r] in present]
+        total = sum(present[t].count for t in topics)
+        estimator = create_estimator(estimator_name, sc)
+        offline = bool(getattr(estimator, "offline", False))
+        period_ns = round(NS_PER_S / rate_hz)
+        estimates: list[NavEstimate] = []
+        events: list[EstimatorEvent] = []
+        stamps: list[int] = []
+        next_ns: int | None = None
+        n_meas, first_ns, last_ns = 0, None, None
+        with LogWriter(
+            out_path, force=force, scenario_toml=reader.scenario_toml, metadata={"input": str(log_path), "estimator": estimator_name}
+        ) as writer:
+            for w in warnings:
+                events.append(EstimatorEvent(0, estimator_name, "warning", w))
+            for record in reader.records(topics=topics, topic_map=topic_map):
+                if not isinstance(record, _MEASUREMENTS):
+                    continue
+                n_meas += 1
+                estimator.process(record)
+                if isinstance(record, ImuSample):
+                    first_ns = record.stamp_ns if first_ns is None else first_ns
+                    last_ns = record.stamp_ns
+                    if next_ns is None:
+                        next_ns = record.stamp_ns
+                    if record.stamp_ns >= next_ns:
+                        if offline:
+                            stamps.append(record.stamp_ns)
+                        else:
+                            est = estimator.estimate(record.stamp_ns)
+                            if est is not None:
+                                writer.write(est)
+                                estimates.append(est)
+                        next_ns += period_ns * max(1, (record.stamp_ns - next_ns) // period_ns + 1)
+                for ev in estimator.drain_events():
+                    events.append(ev)
+                if progress is not None and n_meas % 500 == 0:
+                    progress(n_meas, total)
+            for stamp in stamps:
+                est = estimator.estimate(stamp)
+                if est is not None:
+                    writer.write(est)
+                    estimates.append(est)
+            events.extend(estimator.drain_events())
+            for ev in events:
+                writer.write(ev)
+            if progress is not None:
+                progress(total, total)
+    counts: dict[str, int] = {}
+    for ev in events:
+        counts[ev.kind] = counts.get(ev.kind, 0) + 1
+    duration = 0.0 if first_ns is None or last_ns is None else (last_ns - first_ns) / NS_PER_S
+    return OfflineResult(
+        estimator=estimator_name,
+        output=str(out_path),
+        n_measurements=n_meas,
+        n_estimates=len(estimates),
+        n_events=len(events),
+        wall_s=time.perf_counter() - t_wall,
+        log_duration_s=duration,
+        warnings=tuple(warnings),
+        event_counts=counts,
+    )

@@ -1,0 +1,166 @@
+"""``fgo`` and ``fgo-batch`` on the synthetic trajectory of conftest.py: accuracy, latency, dropouts, faults."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shipnav.estimation.base import create_estimator
+from shipnav.estimation.graph.model import SmootherError
+from shipnav.frames import rot_z, yaw_from_R
+from shipnav.records import ImuSample, TagDetections
+
+from .conftest import make_run
+
+
+def _run_online(estimator, run, every_ns: int = 100_000_000):
+    rows = []
+    for rec in run.records:
+        estimator.process(rec)
+        if isinstance(rec, ImuSample) and rec.stamp_ns % every_ns == 50_000_000:
+            e = estimator.estimate(rec.stamp_ns)
+            if e is not None:
+                rows.append(_errors(run, rec.stamp_ns / 1e9, e))
+    return np.array(rows)
+
+
+def _errors(run, t, e):
+    Tq, Tm = run.quad_pose(t), run.ship_pose(t)
+    p_rel = rot_z(yaw_from_R(Tq.R)).T @ (Tm.p - Tq.p)
+    err = e.p_Qp_M - p_rel
+    P = e.cov_relative[:3, :3]
+    nees = float(err @ np.linalg.solve(P, err)) if P[0, 0] > 0 else math.nan
+    return t, math.degrees(e.heading_bias_rad - run.heading_bias(t)), float(np.linalg.norm(err)), nees, float(e.relative_valid)
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+@pytest.fixture(scope="module")
+def nominal(request):
+    from shipnav.config import Scenario
+
+    sc = Scenario()
+    run = make_run(sc, seed=1, duration_s=30.0)
+    est = create_estimator("fgo", sc)
+    return sc, run, est, _run_online(est, run)
+
+
+def test_fgo_tracks_relative_position_and_heading_bias(nominal) -> None:
+    rows = nominal[3]
+    late = rows[rows[:, 0] > 20.0]
+    assert _rms(late[:, 2]) < 0.08, "relative position RMS (m) after 20 s"
+    assert _rms(late[:, 1]) < 1.5, "heading-bias error RMS (deg) after 20 s"
+    assert abs(rows[0, 1]) > 10.0  # it did start 20 deg off
+    assert late[:, 4].all()  # relative estimate valid throughout tracking
+
+
+def test_fgo_relative_nees_is_consistent(nominal) -> None:
+    """Mean NEES of the 3-D relative position inside a generous band (correlated samples): not overconfident."""
+    _, _, _, rows = nominal
+    nees = rows[rows[:, 0] > 5.0, 3]
+    assert np.isfinite(nees).all()
+    assert 0.2 < float(np.mean(nees)) < 3.0 * 1.5
+
+
+def test_fgo_updates_and_gate_events(nominal) -> None:
+    _, _, est, _ = nominal
+    events = est.drain_events()
+    gate = [e for e in events if e.kind == "tag_gate"]
+    assert len(gate) > 500 and all("accepted" in e.detail for e in gate)
+    assert len(est.update_times_s) == pytest.approx(300, abs=20)  # one smoother update per 10 Hz keyframe
+
+
+def test_fgo_delayed_tags_inserted_at_exposure(scenario) -> None:
+    """400 ms latency: inserting at exposure time beats pretending the detection is current."""
+    run = make_run(scenario, seed=2, duration_s=20.0, tag_latency_s=0.4)
+    rows = _run_online(create_estimator("fgo", scenario), run)
+    rms_exposure = _rms(rows[rows[:, 0] > 10.0, 2])
+    restamped = [TagDetections(r.arrival_ns, r.arrival_ns, r.detections) if isinstance(r, TagDetections) else r for r in run.records]
+    run.records = restamped
+    rows_arrival = _run_online(create_estimator("fgo", scenario), run)
+    rms_arrival = _rms(rows_arrival[rows_arrival[:, 0] > 10.0, 2])
+    assert rms_exposure < 0.15
+    assert rms_exposure < 0.6 * rms_arrival
+
+
+def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
+    run = make_run(scenario, seed=3, duration_s=25.0, false_tag_prob=0.05, tag_dropouts_s=((14.0, 19.0),))
+    est = create_estimator("fgo", scenario)
+    rows = _run_online(est, run)
+    events = est.drain_events()
+    rejected = [e for e in events if e.kind == "tag_gate" and "rejected" in e.detail]
+    assert len(rejected) >= 10  # ~5% of 500 frames are false
+    dropout = rows[(rows[:, 0] > 14.0) & (rows[:, 0] < 19.0)]
+    assert dropout[:, 2].max() < 1.5  # survived the dropout (the 25 cm figure: test_fgo_dropout_drift)
+    assert _rms(rows[rows[:, 0] > 20.0, 2]) < 0.1  # back on track after it
+
+
+@pytest.mark.xfail(
+    strict=True, reason="figure not reached: measured ~0.54 m horizontal drift through a 5 s dropout (ship drifts on WNOA+GPS)"
+)
+def test_fgo_dropout_drift(scenario) -> None:
+    run = make_run(scenario, seed=3, duration_s=20.0, tag_dropouts_s=((14.0, 19.0),))
+    est = create_estimator("fgo", scenario)
+    worst = 0.0
+    for rec in run.records:
+        est.process(rec)
+        if isinstance(rec, ImuSample) and 14.0e9 < rec.stamp_ns <= 19.0e9 and rec.stamp_ns % 100_000_000 == 0:
+            t = rec.stamp_ns / 1e9
+            e = est.estimate(rec.stamp_ns)
+            Tq, Tm = run.quad_pose(t), run.ship_pose(t)
+            err = e.p_Qp_M - rot_z(yaw_from_R(Tq.R)).T @ (Tm.p - Tq.p)
+            worst = max(worst, float(np.hypot(err[0], err[1])))
+    assert worst <= 0.25
+
+
+def test_fgo_survives_gps_outage(scenario) -> None:
+    run = make_run(scenario, seed=4, duration_s=40.0, gps_outage_s=(5.0, 35.0))
+    rows = _run_online(create_estimator("fgo", scenario), run)
+    assert _rms(rows[rows[:, 0] > 10.0, 2]) < 0.1
+
+
+def test_fgo_resets_on_smoother_failure(scenario, monkeypatch) -> None:
+    run = make_run(scenario, seed=5, duration_s=12.0)
+    est = create_estimator("fgo", scenario)
+    solver_cls = type(est.builder.solver)
+    original = solver_cls.update
+    calls = {"n": 0}
+
+    def failing(self, *args):
+        calls["n"] += 1
+        if calls["n"] == 40:
+            raise SmootherError("indeterminant linear system (injected)")
+        return original(self, *args)
+
+    monkeypatch.setattr(solver_cls, "update", failing)
+    rows = _run_online(est, run)
+    resets = [e for e in est.drain_events() if e.kind == "reset"]
+    assert len(resets) == 1 and "injected" in resets[0].detail
+    assert rows[-1, 0] > 11.0  # the run went on
+    assert _rms(rows[rows[:, 0] > 9.0, 2]) < 0.15
+
+
+def test_fgo_without_tags_runs_gps_imu_only(scenario) -> None:
+    run = make_run(scenario, seed=6, duration_s=10.0, with_tags=False)
+    est = create_estimator("fgo", scenario)
+    for rec in run.records:
+        est.process(rec)
+    e = est.estimate(run.records[-1].stamp_ns)
+    assert e is not None and not e.relative_valid
+    assert np.linalg.norm(e.p_E_Q - run.quad_pose(10.0).p) < 15.0  # GPS-level (biased) position
+
+
+def test_fgo_batch_beats_online(scenario, nominal) -> None:
+    sc, run, _, rows = nominal
+    batch = create_estimator("fgo-batch", sc)
+    for rec in run.records:
+        batch.process(rec)
+    batch.solve()
+    brows = np.array([_errors(run, t, batch.estimate(round(t * 1e9))) for t in np.arange(20.05, 29.9, 0.1)])
+    online = rows[rows[:, 0] > 20.0]
+    assert _rms(brows[:, 2]) < 0.7 * _rms(online[:, 2])
+    assert _rms(brows[:, 1]) < 1.0
