@@ -309,8 +309,11 @@ class _McapFile:
         _, length = _RECORD.unpack_from(buf, pos)
         if pos + 9 + length > size:
             raise LogError(f"{self.path}: truncated MCAP: header record cut off")
-        self.profile, p = _str(buf, pos + 9)
-        self.library, _ = _str(buf, p)
+        try:
+            self.profile, p = _str(buf, pos + 9)
+            self.library, _ = _str(buf, p)
+        except (struct.error, UnicodeDecodeError):
+            raise LogError(f"{self.path}: corrupt MCAP header record") from None
         if self.profile != "ros2":
             raise LogError(f"{self.path}: MCAP profile is {self.profile!r}, expected 'ros2' (a ROS 2 log)")
         pos += 9 + length
@@ -325,31 +328,35 @@ class _McapFile:
             if end > size:
                 self.problem = f"cut off inside a record at byte {pos} of {size} (writer killed?)"
                 break
-            if opcode == _OP_CHUNK:
-                try:
-                    self._scan_chunk(body, end)
-                except LogError as exc:
-                    self.problem = str(exc)
+            try:
+                if self._record(opcode, body, end, length):
+                    saw_data_end = opcode == _OP_DATA_END
                     break
-            elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
-                self._schema_or_channel(opcode, buf, body)
-            elif opcode == _OP_MESSAGE:
-                cid, _, log_ns, _ = _MESSAGE.unpack_from(buf, body)
-                self._count(cid, log_ns)
-                self.loose.append((log_ns, body, length))
-            elif opcode == _OP_METADATA:
-                name, p = _str(buf, body)
-                self.metadata.setdefault(name, _str_map(buf, p)[0])
-            elif opcode == _OP_DATA_END:
-                saw_data_end = True
-                break
-            elif opcode == _OP_FOOTER:
+            except (LogError, struct.error, UnicodeDecodeError, ValueError) as exc:
+                detail = str(exc) if isinstance(exc, LogError) else f"corrupt record at byte {pos}: {_first_line(exc)}"
+                self.problem = detail.removeprefix(f"{self.path}: ")
                 break
             pos = end
         else:
             self.problem = "ends without a data-end record (writer interrupted?)"
         if self.problem is None and not (saw_data_end and self._has_footer()):
             self.problem = "no footer at the end (writer interrupted?)"
+
+    def _record(self, opcode: int, body: int, end: int, length: int) -> bool:
+        """Take in one top-level record; True at the end of the data section."""
+        buf = self._buf
+        if opcode == _OP_CHUNK:
+            self._scan_chunk(body, end)
+        elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+            self._schema_or_channel(opcode, buf, body)
+        elif opcode == _OP_MESSAGE:
+            cid, _, log_ns, _ = _MESSAGE.unpack_from(buf, body)
+            self._count(cid, log_ns)
+            self.loose.append((log_ns, body, length))
+        elif opcode == _OP_METADATA:
+            name, p = _str(buf, body)
+            self.metadata.setdefault(name, _str_map(buf, p)[0])
+        return opcode in (_OP_DATA_END, _OP_FOOTER)
 
     def _has_footer(self) -> bool:
         buf, size = self._buf, self.size
@@ -394,17 +401,22 @@ class _McapFile:
             raise LogError(f"corrupt chunk at byte {body - 9}")
         chunk = _Chunk(len(self.chunks), start_ns, end_ns, p + 8, n, compression, usize)
         data = self._chunk_data(chunk, check_crc=crc)
+        messages: list[tuple[int, int]] = []
         pos, size = 0, len(data)
-        while pos + 9 <= size:
+        while pos < size:
             opcode, length = _RECORD.unpack_from(data, pos)
             rbody = pos + 9
+            if rbody + length > size:
+                raise LogError(f"corrupt chunk at byte {body - 9}: a record overruns it")
             if opcode == _OP_MESSAGE:
                 cid, _, log_ns, _ = _MESSAGE.unpack_from(data, rbody)
-                self._count(cid, log_ns)
-                chunk.channel_ids.add(cid)
+                messages.append((cid, log_ns))
             elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
                 self._schema_or_channel(opcode, data, rbody)
             pos = rbody + length
+        for cid, log_ns in messages:  # counted only once the whole chunk has been read
+            self._count(cid, log_ns)
+            chunk.channel_ids.add(cid)
         self.chunks.append(chunk)
 
     def _chunk_data(self, chunk: _Chunk, check_crc: int = 0) -> bytes:

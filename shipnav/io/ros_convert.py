@@ -141,10 +141,15 @@ _COVARIANCE_TYPE_KNOWN = 3
 # ----------------------------------------------------------------------------- helpers
 
 
+_MAX_STAMP_NS = 2**31 * NS_PER_S - 1  # builtin_interfaces/Time.sec is an int32
+
+
 def _check_stamp(stamp_ns: int, what: str) -> int:
     stamp = int(stamp_ns)
     if stamp < 0:
         raise LogError(f"{what}: stamp_ns must be >= 0 (MCAP log times are unsigned), got {stamp_ns!r}")
+    if stamp > _MAX_STAMP_NS:
+        raise LogError(f"{what}: stamp_ns must be < 2**31 s (ROS 2 time has int32 seconds), got {stamp_ns!r}")
     return stamp
 
 

@@ -81,7 +81,7 @@ def test_tag_decision_margin_keeps_float32_precision(tmp_path: Path) -> None:
 
 rotation = st.tuples(*[st.floats(-4.0, 4.0, allow_nan=False)] * 3).map(lambda v: so3_exp(np.array(v)))
 vec = st.tuples(*[st.floats(-1e4, 1e4, allow_nan=False)] * 3).map(np.array)
-stamp = st.integers(0, 2**62)
+stamp = st.integers(0, 2**31 * 10**9 - 1)  # ROS 2 time: int32 seconds
 
 
 @settings(max_examples=60, deadline=None)
@@ -336,6 +336,8 @@ def test_writer_refuses_bad_arguments(tmp_path: Path) -> None:
     with LogWriter(tmp_path / "b.mcap") as writer:
         with pytest.raises(LogError, match="ImuSample: stamp_ns must be >= 0"):
             writer.write(ImuSample(-1, np.zeros(3), np.zeros(3), np.eye(3)))
+        with pytest.raises(LogError, match=r"ImuSample: stamp_ns must be < 2\*\*31 s \(ROS 2 time has int32 seconds\)"):
+            writer.write(ImuSample(2**31 * 10**9, np.zeros(3), np.zeros(3), np.eye(3)))
         with pytest.raises(LogError, match="kind must be a non-empty word without ': '"):
             writer.write(EstimatorEvent(1, "fgo", "gate: x"))
         writer.write(CameraImage(1, "png", b"x"), topic="/a")
@@ -393,6 +395,30 @@ def test_reader_refuses_a_mapped_topic_of_the_wrong_type(tmp_path: Path) -> None
         read_records(path, topic_map={"lidar": "/chatter"})
     with pytest.raises(LogError, match=r"/chatter at log time 5: unknown mission phase 'hi'"):
         read_records(path, topic_map={"phase": "/chatter"})
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_damaged_files_give_log_errors_never_tracebacks(tmp_path_factory: pytest.TempPathFactory, data: st.DataObject) -> None:
+    """Cut or corrupted bytes anywhere: the reader reads what it can or raises LogError, nothing else."""
+    base = tmp_path_factory.getbasetemp() / "damage_base.mcap"
+    if not base.exists():
+        imu = [ImuSample(k * 10 * MS, np.full(3, float(k)), np.ones(3), np.eye(3)) for k in range(120)]
+        _write(base, [*imu, MissionPhase(5, Phase.TRACK, "x")], chunk_duration_s=0.3)
+    raw = bytearray(base.read_bytes())
+    cut = data.draw(st.integers(0, len(raw)))
+    flips = data.draw(st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(1, 255)), max_size=4))
+    for pos, x in flips:
+        raw[pos] ^= x
+    path = tmp_path_factory.mktemp("damaged") / "d.mcap"
+    path.write_bytes(bytes(raw[:cut]))
+    try:
+        with LogReader(path) as log:
+            log.topics()
+            for _ in log.records():
+                pass
+    except LogError as exc:
+        assert "\n" not in str(exc)
 
 
 def test_inputs_are_never_modified(tmp_path: Path, records: list) -> None:
