@@ -64,6 +64,7 @@ from shipnav.estimation.common import (
     TagMeasurement,
     body_to_bfi,
     chi2_gate,
+    cv_process_noise,
     fuse_in_body,
     roll_pitch_from_R,
     tag_in_body,
@@ -129,6 +130,7 @@ class BfiRelativeFilter:
         self.history_ns = int(cfg.history_s * 1e9)
         qh, qv = cfg.relative_accel_noise_std_mps2**2, cfg.relative_vertical_accel_noise_std_mps2**2
         self._psd = np.array([qh, qh, qv])
+        self._q_cache: dict[int, np.ndarray] = {}
         self._gyro_var = cfg.yaw_rate_noise_std_radps**2
         self._tag_std = cfg.tag_position_std_m
         self._tag_att_std = math.radians(cfg.tag_attitude_std_deg)
@@ -231,18 +233,22 @@ class BfiRelativeFilter:
         else:
             F[:3, 3:] = RzT * dt
         P[:] = F @ P @ F.T
-        psd = self._psd
-        d3, d2 = dt**3 / 3.0, 0.5 * dt * dt
-        for i in range(3):  # white relative acceleration (horizontally isotropic: unchanged by Rz)
-            P[i, i] += d3 * psd[i]
-            P[i, i + 3] += d2 * psd[i]
-            P[i + 3, i] += d2 * psd[i]
-            P[i + 3, i + 3] += dt * psd[i]
+        P += self._q_of(dt)  # white relative acceleration (horizontally isotropic: unchanged by Rz)
         var_dpsi = self._gyro_var * dt * dt
         if var_dpsi > 0.0:  # the yaw increment's noise: d x+/d dpsi = -e_z x x+ per block
             j = np.array([x[1], -x[0], 0.0, x[4], -x[3], 0.0])
             P += var_dpsi * np.outer(j, j)
         R_pad[:] = RzT @ R_pad
+
+    def _q_of(self, dt: float) -> np.ndarray:
+        """Discrete process noise for ``dt`` (cached: the IMU period repeats)."""
+        key = round(dt * 1e7)
+        Q = self._q_cache.get(key)
+        if Q is None:
+            Q = cv_process_noise(dt, self._psd)
+            if len(self._q_cache) < 64:
+                self._q_cache[key] = Q
+        return Q
 
     def _apply(self, entry: list, x: np.ndarray, P: np.ndarray, R_pad: np.ndarray, t_now: int, gate: bool) -> int:
         """Apply one history entry to ``(x, P, R_pad)`` at time ``t_now``; returns the new time."""

@@ -86,6 +86,7 @@ class SynthRun:
     v_E_M: np.ndarray
     gps_bias_quad: np.ndarray
     yaw: np.ndarray
+    gps_bias_ship: np.ndarray
 
 
 class _Trajectory:
@@ -132,6 +133,35 @@ class _Trajectory:
         return R, u, drag_Q
 
 
+def quiet(**overrides: object) -> SynthConfig:
+    """A noise-free, bias-free configuration (for checking the prediction against the truth)."""
+    base = dict(
+        tag_noise_m=0.0,
+        tag_attitude_noise_deg=0.0,
+        attitude_noise_deg=0.0,
+        yaw_noise_deg=0.0,
+        gyro_noise=0.0,
+        gyro_bias_std=0.0,
+        accel_noise=0.0,
+        accel_bias_std=0.0,
+        gps_noise=(0.0, 0.0),
+        gps_bias_std=(0.0, 0.0),
+    )
+    base.update(overrides)
+    return SynthConfig(**base)  # type: ignore[arg-type]
+
+
+def truth_velocity_prior(synth: SynthRun):
+    """A velocity prior for the BFI filter from the truth (linear interpolation between IMU ticks)."""
+
+    def prior(stamp_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        t = synth.t_ns
+        v = np.array([np.interp(stamp_ns, t, synth.v_Qp_M[:, i]) for i in range(3)])
+        return v, np.eye(3) * 1e-6
+
+    return prior
+
+
 def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
     scenario = scenario or Scenario()
     rng = np.random.default_rng(cfg.seed)
@@ -169,7 +199,7 @@ def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
 
     records: list[tuple[int, int, object]] = []  # (delivery_ns, order, record)
     t_ns = np.zeros(n, dtype=np.int64)
-    out = {k: np.zeros((n, 3)) for k in ("p_Qp_M", "v_Qp_M", "p_E_Q", "v_E_Q", "p_E_M", "v_E_M", "bq")}
+    out = {k: np.zeros((n, 3)) for k in ("p_Qp_M", "v_Qp_M", "p_E_Q", "v_E_Q", "p_E_M", "v_E_M", "bq", "bs")}
     yaw_true = np.zeros(n)
     att_std = math.radians(cfg.attitude_noise_deg)
     h = 1e-4
@@ -212,6 +242,7 @@ def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
         b_quad = phi * b_quad + r_bias.normal(0.0, 1.0, 3) * sb * math.sqrt(1 - phi * phi)
         b_ship = phi * b_ship + r_bias.normal(0.0, 1.0, 3) * sb * math.sqrt(1 - phi * phi)
         out["bq"][k] = b_quad
+        out["bs"][k] = b_ship
         gps_every = round(cfg.imu_rate_hz / cfg.gps_rate_hz)
         if k % gps_every == 0:
             ng = np.array([cfg.gps_noise[0], cfg.gps_noise[0], cfg.gps_noise[1]])
@@ -260,6 +291,7 @@ def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
         out["v_E_M"],
         out["bq"],
         yaw_true,
+        out["bs"],
     )
 
 
@@ -282,6 +314,7 @@ class Trace:
     v_E_Q: np.ndarray
     p_E_S: np.ndarray
     cov_quad: np.ndarray
+    estimates: list
 
 
 def run(estimator, synth: SynthRun, every: int = 1, feed_truth: bool = False) -> Trace:
@@ -311,4 +344,5 @@ def run(estimator, synth: SynthRun, every: int = 1, feed_truth: bool = False) ->
         np.array([e.v_E_Q for e in ests]),
         np.array([e.p_E_S for e in ests]),
         np.array([e.cov_quad for e in ests]),
+        ests,
     )
