@@ -6,6 +6,7 @@ IMU: ``LogWriter.write(ImuSample)`` in a loop, timed from the first write to the
 closed, renamed file (record -> sensor_msgs/Imu conversion, hand-packed CDR, MCAP
 chunking with zstd, summary, fsync), on one core (this process, single-threaded). The
 records are made before timing. Best of ``--repeat`` runs. Target: >= 50,000 msg/s.
+Also printed: the rate of reading those IMU records back (``read_records``, one run).
 
 Mix: one simulated second at the paper's rates per loop (IMU 200 Hz, truth 100 Hz
 each for quad and ship, GPS 5 Hz each, estimate 50 Hz, command 50 Hz, tags 20 Hz),
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from shipnav.frames import Transform, so3_exp
-from shipnav.io.mcap_log import LogWriter, log_info
+from shipnav.io.mcap_log import LogWriter, log_info, read_records
 from shipnav.records import (
     AttitudeCommand,
     GpsFix,
@@ -107,6 +108,10 @@ def main() -> None:
         print(
             f"IMU: {args.imu} messages in {best:.3f} s = {args.imu / best:,.0f} messages/s (one core), {size / args.imu:.1f} bytes/message"
         )
+        t0 = time.perf_counter()
+        back = read_records(out / "imu.mcap")
+        read_s = time.perf_counter() - t0
+        print(f"IMU read back: {len(back)} records in {read_s:.3f} s = {len(back) / read_s:,.0f} records/s")
         mix = mix_records(args.mix_seconds, rng)
         best = min(time_write(mix, out / "mix.mcap") for _ in range(args.repeat))
         messages = log_info(out / "mix.mcap").message_count

@@ -42,7 +42,7 @@ from rosbags.typesys.store import Typestore
 from shipnav import __version__
 from shipnav.errors import LogError
 from shipnav.frames import Transform
-from shipnav.io.ros_convert import ROLE_TOPICS, ROLE_TYPES, decode_message, encode_record, encode_static_tf
+from shipnav.io.ros_convert import ROLE_TOPICS, ROLE_TYPES, decode_imu_cdr, decode_message, encode_record, encode_static_tf
 from shipnav.io.ros_types import schema_text, typestore
 from shipnav.records import NS_PER_S, Record
 
@@ -652,6 +652,9 @@ class LogReader:
             if msgtype not in accepted:
                 raise LogError(f"{self.path}: topic {topic} ({by_topic[topic]}) has type {msgtype}, expected {' or '.join(accepted)}")
         for topic, msgtype, log_ns, pub_ns, data, store in self._raw(wanted):
+            if msgtype == _IMU and _standard(store, _IMU) and (fast := decode_imu_cdr(data)) is not None:
+                yield fast
+                continue
             msg = self._deserialize(store, data, msgtype, topic, log_ns)
             try:
                 yield decode_message(by_topic[topic], msg, log_ns, pub_ns)
@@ -677,6 +680,19 @@ class LogReader:
             return store.deserialize_cdr(data, msgtype)
         except Exception as exc:  # rosbags raises several types for bad data
             raise LogError(f"{self.path}: {topic}: message at log time {log_ns} is not a valid {msgtype}: {_first_line(exc)}") from None
+
+
+_IMU = "sensor_msgs/msg/Imu"
+_STANDARD: dict[tuple[int, str], bool] = {}
+
+
+def _standard(store: Typestore, msgtype: str) -> bool:
+    """Whether a file's definition of ``msgtype`` (with dependencies) is shipnav's, so that a fast decoder applies."""
+    key = (id(store), msgtype)
+    known = _STANDARD.get(key)
+    if known is None:
+        known = _STANDARD[key] = store.generate_msgdef(msgtype, ros_version=2)[0] == schema_text(msgtype)
+    return known
 
 
 def _tag_file(i: int, raw: Iterator[tuple[int, int, int, int, int, bytes]]) -> Iterator[tuple[int, int, int, int, int, int, bytes]]:

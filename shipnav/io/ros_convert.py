@@ -16,6 +16,7 @@ Derived views (``/estimate/quad``, ``/estimate/ship``, ``/estimate/relative``, `
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from typing import Any
 
@@ -23,7 +24,7 @@ import numpy as np
 
 from shipnav.errors import LogError
 from shipnav.frames import R_from_q_wxyz, Transform, rot_z
-from shipnav.io.cdr_fast import CDR_LE_HEADER, imu_packer
+from shipnav.io.cdr_fast import CDR_LE_HEADER, imu_packer, imu_unpacker
 from shipnav.io.ros_types import typestore
 from shipnav.records import (
     NS_PER_S,
@@ -57,6 +58,7 @@ __all__ = [
     "ROLE_TOPICS",
     "ROLE_TYPES",
     "Encoded",
+    "decode_imu_cdr",
     "decode_message",
     "encode_record",
     "encode_static_tf",
@@ -564,6 +566,40 @@ def _dec_imu(m: Any, log_ns: int, pub_ns: int) -> ImuSample:
         gyro_cov=_arr(m.angular_velocity_covariance, (3, 3)),
         accel_cov=_arr(m.linear_acceleration_covariance, (3, 3)),
         attitude_cov=_arr(m.orientation_covariance, (3, 3)),
+    )
+
+
+_HEADER_HEAD = struct.Struct("<iII")  # sec, nanosec, frame_id length (with NUL), after the 4-byte encapsulation
+
+
+def decode_imu_cdr(data: bytes) -> ImuSample | None:
+    """Fast path of :func:`decode_message` for a little-endian CDR ``sensor_msgs/msg/Imu`` (None if big-endian).
+
+    Same result as deserialising and decoding (to ~1e-16 in the rotation); the caller
+    must know the message uses the standard Imu definition.
+    """
+    if data[1] != 1:
+        return None
+    sec, nanosec, n = _HEADER_HEAD.unpack_from(data, 4)
+    v = imu_unpacker(n - 1).unpack_from(data)
+    x, y, z, w = v[0:4]
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    a = np.array(v[4:])
+    R = np.array(
+        [
+            [1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+            [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
+            [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)],
+        ]
+    )
+    return ImuSample(
+        stamp_ns=sec * NS_PER_S + nanosec,
+        gyro_Q_radps=a[9:12],
+        specific_force_Q_mps2=a[21:24],
+        R_E_Q_reported=R,
+        gyro_cov=a[12:21].reshape(3, 3),
+        accel_cov=a[24:33].reshape(3, 3),
+        attitude_cov=a[0:9].reshape(3, 3),
     )
 
 

@@ -20,7 +20,7 @@ from shipnav.errors import LogError
 from shipnav.frames import Transform, so3_exp
 from shipnav.io.cdr_fast import imu_packer
 from shipnav.io.mcap_log import LogReader, LogWriter, log_info, read_records
-from shipnav.io.ros_convert import decode_message, encode_record, ns_from_time
+from shipnav.io.ros_convert import decode_imu_cdr, decode_message, encode_record, ns_from_time
 from shipnav.io.ros_types import schema_text, typestore
 from shipnav.records import (
     CameraImage,
@@ -125,6 +125,21 @@ def test_hand_packed_imu_cdr_is_byte_identical_to_rosbags(values: tuple, frame_i
     packer, frame = imu_packer(frame_id)
     fast = packer.pack(b"\x00\x01\x00\x00", sec, nanosec, len(frame) + 1, frame, *values)
     assert fast == bytes(store.serialize_cdr(msg, "sensor_msgs/msg/Imu"))
+
+
+@settings(max_examples=40, deadline=None)
+@given(stamp, rotation, vec, vec, st.sampled_from(["base_link", "imu_link", ""]))
+def test_fast_imu_decoder_matches_the_generic_one(stamp_ns: int, R: np.ndarray, a: np.ndarray, b: np.ndarray, frame_id: str) -> None:
+    store = typestore()
+    record = ImuSample(stamp_ns, a, b, R, np.outer(a, b), np.diag(b), np.outer(b, a))
+    _, msgtype, log_ns, _, data = encode_record(record)[0]
+    msg = store.deserialize_cdr(data, msgtype)
+    msg.header.frame_id = frame_id  # another driver's frame name shifts the layout
+    data = bytes(store.serialize_cdr(msg, msgtype))
+    fast = decode_imu_cdr(data)
+    assert fast is not None
+    assert records_equal(fast, decode_message("imu", msg, log_ns, log_ns), atol=1e-15)
+    assert records_equal(fast, record, atol=1e-14 * (1.0 + float(np.max(np.abs(np.concatenate([a, b]))))))
 
 
 def test_records_come_back_in_log_time_order_across_overlapping_chunks(tmp_path: Path) -> None:
