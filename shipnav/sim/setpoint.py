@@ -54,7 +54,7 @@ class SetpointController:
         self.index = 0
         self.radius_m = 1.0
         self.yaw_sp = math.radians(scenario.initial.yaw_deg)
-        self._integral = np.zeros(3)
+        self._integral = [0.0, 0.0, 0.0]
         self._last_ns: int | None = None
 
     @property
@@ -64,28 +64,31 @@ class SetpointController:
     def command(self, truth: QuadTruth) -> AttitudeCommand:
         dt = 0.0 if self._last_ns is None else (truth.stamp_ns - self._last_ns) / NS_PER_S
         self._last_ns = truth.stamp_ns
-        e = self.target - truth.T_E_Q.p
-        if np.linalg.norm(e) < self.radius_m and self.index + 1 < len(self.setpoints):
+        p, v = truth.T_E_Q.p.tolist(), truth.v_E_Q.tolist()
+        e = [a - b for a, b in zip(self.target.tolist(), p, strict=True)]
+        if math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2) < self.radius_m and self.index + 1 < len(self.setpoints):
             self.index += 1
-            e = self.target - truth.T_E_Q.p
-        self._integral = np.clip(self._integral + e * dt, -5.0, 5.0)
-        a_d = self.kp * e - self.kd * truth.v_E_Q + self.ki * self._integral
-        a_d[:2] = np.clip(a_d[:2], -4.0, 4.0)
-        t_E = self.mass_kg * (a_d + np.array([0.0, 0.0, GRAVITY_MPS2]))
-        t_E[2] = max(t_E[2], 0.2 * self.mass_kg * GRAVITY_MPS2)
-        horiz = math.hypot(t_E[0], t_E[1])
-        max_h = t_E[2] * math.tan(self.max_tilt_rad)
+            e = [a - b for a, b in zip(self.target.tolist(), p, strict=True)]
+        integral = self._integral
+        for i in range(3):
+            integral[i] = min(5.0, max(-5.0, integral[i] + e[i] * dt))
+        a_d = [self.kp * e[i] - self.kd * v[i] + self.ki * integral[i] for i in range(3)]
+        m = self.mass_kg
+        tx = m * min(4.0, max(-4.0, a_d[0]))
+        ty = m * min(4.0, max(-4.0, a_d[1]))
+        tz = max(m * (a_d[2] + GRAVITY_MPS2), 0.2 * m * GRAVITY_MPS2)
+        horiz = math.hypot(tx, ty)
+        max_h = tz * math.tan(self.max_tilt_rad)
         if horiz > max_h:
-            t_E[:2] *= max_h / horiz
+            tx, ty = tx * max_h / horiz, ty * max_h / horiz
         yaw = yaw_from_R(truth.T_E_Q.R)
         c, s = math.cos(yaw), math.sin(yaw)
-        t_Qp = np.array([c * t_E[0] + s * t_E[1], -s * t_E[0] + c * t_E[1], t_E[2]])
-        u_z = min(float(np.linalg.norm(t_Qp)), self.max_thrust_N)
-        n = t_Qp / np.linalg.norm(t_Qp)
-        roll = math.asin(max(-1.0, min(1.0, -n[1])))
-        pitch = math.atan2(n[0], n[2])
+        bx, by = c * tx + s * ty, -s * tx + c * ty  # thrust vector in Qp
+        norm = math.sqrt(bx * bx + by * by + tz * tz)
+        roll = math.asin(max(-1.0, min(1.0, -by / norm)))
+        pitch = math.atan2(bx, tz)
         yaw_err = math.remainder(self.yaw_sp - yaw, 2.0 * math.pi)
-        return AttitudeCommand(truth.stamp_ns, roll, pitch, 1.5 * yaw_err, u_z)
+        return AttitudeCommand(truth.stamp_ns, roll, pitch, 1.5 * yaw_err, min(norm, self.max_thrust_N))
 
 
 @dataclass(frozen=True, slots=True)

@@ -53,6 +53,7 @@ __all__ = ["RNG_STREAMS", "Contact", "World"]
 
 RNG_STREAMS = ("wind", "ship", "disturbance", "imu", "gps_quad", "gps_ship", "tag")
 _NEAR_DECK_M = 0.3  # below this foot clearance, step the physics one step at a time
+_MAX_CLOSING_MPS = 60.0  # bound on the horizontal closing speed of vehicle and ship
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -185,6 +186,7 @@ class World:
         self._deck_top_m = float(np.sum(amp[0])) + abs(off[2]) + math.hypot(off[0], off[1]) * math.sin(max_angle) + 0.5
         self._hull_half = (0.5 * scenario.ship.deck.ship_beam_m, 0.5 * scenario.ship.deck.ship_length_m)
         self._hull_radius = math.hypot(*self._hull_half) + q.foot_radius_m
+        self._far_until_n = 0
 
     # ------------------------------------------------------------------ truth access
     def quad_truth(self) -> QuadTruth:
@@ -270,9 +272,13 @@ class World:
         z = float(self._x[S_P + 2]) - self.scenario.touchdown.leg_height_m - self.scenario.quadrotor.foot_radius_m
         if z > self._deck_top_m + 5.0:
             return z - self._deck_top_m
+        if self._n < self._far_until_n:
+            return math.inf
         e, n, *_ = self.ship.track(self._n * self.dt_s)
         far = math.hypot(float(self._x[S_P]) - e, float(self._x[S_P + 1]) - n) - self._hull_radius
         if far > 5.0:
+            # cannot close (far - 5) m faster than _MAX_CLOSING_MPS: no check needed until then
+            self._far_until_n = self._n + int((far - 5.0) / _MAX_CLOSING_MPS / self.dt_s)
             return far
         return self._foot_clearance()
 
