@@ -1,0 +1,116 @@
+"""Benchmark and accuracy figures of ``fgo`` / ``fgo-batch`` against the ``ekf`` estimates of the same log.
+
+Usage: ``python analysis/bench_fgo.py [LOG.mcap] [--seed N]``. Without LOG it flies the
+paper scenario once in closed loop with ``ekf`` (seed N) and uses that log. It then
+re-runs ``fgo`` and ``fgo-batch`` over the log's measurements and prints:
+
+- ``fgo`` smoother update times (median, p95) and its real-time factor over the log;
+- ``fgo-batch`` wall time (causal pass + global solve) and the log duration;
+- stage-C relative position RMS (BFI, 3-D, at the ekf's estimate times while a tag was
+  seen recently) for ekf / fgo / fgo-batch, and the heading-bias error after 10 s of tags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from shipnav.estimation.base import create_estimator
+from shipnav.frames import rot_z, yaw_from_R
+from shipnav.io.mcap_log import LogReader, LogWriter
+from shipnav.io.scenario import load_scenario
+from shipnav.records import ImuSample, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth
+
+
+def _truth_lookup(records, cls):
+    items = [r for r in records if isinstance(r, cls)]
+    stamps = np.array([r.stamp_ns for r in items])
+    return items, stamps
+
+
+def _nearest(items, stamps, t_ns):
+    i = int(np.clip(np.searchsorted(stamps, t_ns), 1, len(stamps) - 1))
+    return items[i - 1] if abs(stamps[i - 1] - t_ns) < abs(stamps[i] - t_ns) else items[i]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("log", nargs="?")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    sc = load_scenario("paper")
+    if args.log is None:
+        from shipnav.sim.runner import run_mission
+
+        path = Path(tempfile.mkdtemp()) / "ekf.mcap"
+        with LogWriter(path) as log:
+            res = run_mission(sc, estimator="ekf", seed=args.seed, log=log)
+        print(f"closed loop ekf seed {args.seed}: {res.outcome}, {res.sim_time_s:.0f} s simulated in {res.wall_time_s:.1f} s")
+    else:
+        path = Path(args.log)
+    with LogReader(path) as reader:
+        records = list(reader.records())
+    meas = [
+        r for r in records if isinstance(r, (ImuSample,)) or type(r).__name__ in ("GpsFix", "GpsVelocity", "TagDetections", "CameraInfo")
+    ]
+    ekf = [r for r in records if isinstance(r, NavEstimate)]
+    quads, q_st = _truth_lookup(records, QuadTruth)
+    ships, s_st = _truth_lookup(records, ShipTruth)
+    biases, b_st = _truth_lookup(records, SensorBiasTruth)
+    duration_s = (meas[-1].stamp_ns - meas[0].stamp_ns) / 1e9
+    query = [e.stamp_ns for e in ekf]
+
+    fgo = create_estimator("fgo", sc)
+    fgo_est = []
+    qi = 0
+    t0 = time.perf_counter()
+    for r in meas:
+        fgo.process(r)
+        while qi < len(query) and query[qi] <= r.stamp_ns:
+            fgo_est.append(fgo.estimate(query[qi]))
+            qi += 1
+    fgo_wall = time.perf_counter() - t0
+    ut = np.array(fgo.update_times_s) * 1e3
+    print(
+        f"fgo: {ut.size} updates, median {np.median(ut):.2f} ms, p95 {np.percentile(ut, 95):.2f} ms; "
+        f"{duration_s:.0f} s log in {fgo_wall:.1f} s = {duration_s / fgo_wall:.1f}x real time"
+    )
+
+    batch = create_estimator("fgo-batch", sc)
+    t0 = time.perf_counter()
+    for r in meas:
+        batch.process(r)
+    t1 = time.perf_counter()
+    batch.solve()
+    t2 = time.perf_counter()
+    batch_est = [batch.estimate(t) for t in query]
+    print(f"fgo-batch: {duration_s:.0f} s log: causal pass {t1 - t0:.1f} s + global solve {t2 - t1:.1f} s = {t2 - t0:.1f} s")
+
+    def errors(ests):
+        rel, hb = [], []
+        first_valid = None
+        for e_ekf, e in zip(ekf, ests, strict=True):
+            if e is None or not e_ekf.relative_valid:
+                continue
+            q, s = _nearest(quads, q_st, e.stamp_ns), _nearest(ships, s_st, e.stamp_ns)
+            p_rel = rot_z(yaw_from_R(q.T_E_Q.R)).T @ (s.T_E_M.p - q.T_E_Q.p)
+            rel.append(float(np.linalg.norm(e.p_Qp_M - p_rel)))
+            first_valid = e.stamp_ns if first_valid is None else first_valid
+            if e.stamp_ns - first_valid > 10e9:
+                b = _nearest(biases, b_st, e.stamp_ns)
+                hb.append(math.degrees(e.heading_bias_rad - b.heading_bias_rad))
+        rms = lambda x: float(np.sqrt(np.mean(np.square(x)))) if x else float("nan")  # noqa: E731
+        return rms(rel), rms(hb), len(rel)
+
+    for name, ests in (("ekf", ekf), ("fgo", fgo_est), ("fgo-batch", batch_est)):
+        r, h, n = errors(ests)
+        print(f"{name:10s} stage-C relative RMS {r:.3f} m over {n} estimates; heading-bias error RMS after 10 s of tags {h:.2f} deg")
+
+
+if __name__ == "__main__":
+    main()
