@@ -55,7 +55,7 @@ def test_terminal_velocity_matches_quadratic_drag() -> None:
 
 
 def test_drag_uses_airspeed_wind_carries_the_vehicle() -> None:
-    params = params_from_config(QuadrotorConfig(motor_time_constant_s=0.0))
+    params = params_from_config(QuadrotorConfig(motor_time_constant_s=0.0, mass_kg=1.5, drag_coeff_Q=(0.1, 0.1, 0.15)))
     x = hover_state(np.array([0.0, 0.0, 10.0]), 0.0, np.zeros(3), params)
     wind = np.array([4.0, -3.0, 0.0])
     # at rest in a 5 m/s wind: drag along the wind, mu_x * 4 * 5 and mu_y * 3 * 5 in a level body
