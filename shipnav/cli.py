@@ -15,7 +15,7 @@ import sys
 from shipnav import __version__
 from shipnav.errors import ShipnavError
 
-COMMANDS = ("info", "detect", "estimate", "simulate")
+COMMANDS = ("simulate", "estimate", "info", "plot", "detect")
 
 
 def build_parser() -> argparse.ArgumentParser:

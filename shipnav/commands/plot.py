@@ -1,0 +1,26 @@
+"""``shipnav plot LOG -o DIR``: the paper's Figs. 4-7 and Table I from one run's log."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("plot", help="the paper's figures (Figs. 4-7) and Table I from a run's log")
+    p.add_argument("log", type=Path, help="a shipnav MCAP log (from `shipnav simulate`)")
+    p.add_argument("-o", "--out", type=Path, required=True, help="directory for the PNGs and table1_stage_rms.md")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from shipnav.evaluation.plots import write_paper_figures
+    from shipnav.evaluation.series import load_series
+
+    result = write_paper_figures(load_series(args.log), args.out)
+    for path in result.files:
+        print(path)
+    if result.table_markdown:
+        print()
+        print(result.table_markdown, end="")
+    return 0

@@ -1,0 +1,177 @@
+"""The paper's figures and Table I from one run's log (``shipnav plot``).
+
+- Fig. 4: trajectories of the quadrotor and the ship with orientation;
+- Fig. 5: relative position error, estimate vs GPS-only, against time;
+- Fig. 6: the tag (pad) attitude in BFI, estimate vs truth;
+- Fig. 7: tracking: the true horizontal position of the pad relative to the vehicle;
+- Table I: per-stage RMS (relative estimate, GPS-only relative, tracking), markdown.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import itertools
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from shipnav.errors import LogError
+from shipnav.evaluation.series import RunSeries, phase_at
+from shipnav.frames import euler_zyx_from_R
+
+__all__ = ["PlotResult", "stage_rms_table", "write_paper_figures"]
+
+PHASE_COLOURS = {"rendezvous": "#dbe9f6", "acquire": "#fde9c9", "track": "#d9f0d3", "descend": "#c2e4bc", "abort": "#f6d2d2"}
+
+
+@dataclass(frozen=True, slots=True)
+class PlotResult:
+    files: list[Path]
+    table_markdown: str
+
+
+def _phase_bands(ax, series: RunSeries) -> None:
+    bounds = [*series.phases, (series.end_s, "")]
+    for (t0, name), (t1, _) in itertools.pairwise(bounds):
+        ax.axvspan(t0, t1, color=PHASE_COLOURS.get(name, "#eeeeee"), alpha=0.6, lw=0, label=None)
+    for t0, name in series.phases:
+        ax.text(t0, 1.0, f" {name}", transform=ax.get_xaxis_transform(), fontsize=7, va="top", rotation=90, color="#555555")
+
+
+def _gps_relative_error(series: RunSeries, t_s: np.ndarray) -> np.ndarray:
+    (tq, pq), (ts, ps) = series.gps_quad, series.gps_ship
+    if len(tq) == 0 or len(ts) == 0:
+        return np.full(len(t_s), np.nan)
+    iq = np.clip(np.searchsorted(tq, t_s, side="right") - 1, 0, len(tq) - 1)
+    is_ = np.clip(np.searchsorted(ts, t_s, side="right") - 1, 0, len(ts) - 1)
+    d_gps = ps[is_, :2] - pq[iq, :2]
+    d_true = series.ship.p_at(t_s)[:, :2] - series.quad.p_at(t_s)[:, :2]  # type: ignore[union-attr]
+    err = np.hypot(*(d_gps - d_true).T)
+    err[(t_s < tq[0]) | (t_s < ts[0])] = np.nan
+    return err
+
+
+def stage_rms_table(series: RunSeries) -> tuple[dict[str, dict[str, float | None]], str]:
+    """Table I: per-stage RMS of the relative estimate error, the GPS-only relative error, and tracking."""
+    if not series.has_truth or not series.nav:
+        raise LogError(f"{series.path}: Table I needs truth (/truth/quad, /truth/ship) and estimates (/estimate/nav)")
+    nav = series.nav_arrays()
+    t = nav["t_s"]
+    phase = phase_at(series.phases, t)
+    true_rel = series.true_relative_at(t)
+    est_err = np.hypot(*(nav["p_Qp_M"][:, :2] - true_rel[:, :2]).T)
+    gps_err = _gps_relative_error(series, t)
+    tracking = np.hypot(*true_rel[:, :2].T)
+    rows: dict[str, dict[str, float | None]] = {}
+    for name in dict.fromkeys(p for p in phase if p):
+        sel = phase == name
+
+        def rms(x: np.ndarray, mask: np.ndarray) -> float | None:
+            x = x[mask & np.isfinite(x)]
+            return float(np.sqrt(np.mean(x * x))) if len(x) else None
+
+        rows[name] = {
+            "relative_estimate_m": rms(est_err, sel & nav["valid"]),
+            "relative_gps_m": rms(gps_err, sel),
+            "tracking_m": rms(tracking, sel) if name in ("track", "descend") else None,
+        }
+
+    def fmt(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3f}"
+
+    lines = ["| stage | relative estimate RMS (m) | GPS-only relative RMS (m) | tracking RMS (m) |", "| --- | --- | --- | --- |"]
+    lines += [f"| {k} | {fmt(v['relative_estimate_m'])} | {fmt(v['relative_gps_m'])} | {fmt(v['tracking_m'])} |" for k, v in rows.items()]
+    return rows, "\n".join(lines) + "\n"
+
+
+def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
+    """Write Figs. 4-7 as PNGs and Table I as markdown into ``out_dir``."""
+    if not series.has_truth:
+        raise LogError(f"{series.path}: the paper's figures need the truth topics /truth/quad and /truth/ship")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    nav = series.nav_arrays() if series.nav else None
+    quad, ship = series.quad, series.ship
+    assert quad is not None and ship is not None
+
+    # Fig. 4: trajectories with orientation
+    fig, ax = plt.subplots(figsize=(7, 6))
+    ax.plot(quad.p[:, 0], quad.p[:, 1], color="C0", lw=1.2, label="quadrotor (truth)")
+    ax.plot(ship.p[:, 0], ship.p[:, 1], color="C1", lw=1.2, label="landing pad (truth)")
+    if nav is not None:
+        ax.plot(nav["p_E_Q"][:, 0], nav["p_E_Q"][:, 1], color="C0", lw=0.6, ls="--", label="quadrotor (estimate)")
+        ax.plot(nav["p_E_S"][:, 0], nav["p_E_S"][:, 1], color="C1", lw=0.6, ls="--", label="ship (estimate)")
+    for track, colour in ((quad, "C0"), (ship, "C1")):
+        idx = np.linspace(0, len(track.t_s) - 1, 15).astype(int)
+        ax.quiver(track.p[idx, 0], track.p[idx, 1], track.R[idx, 0, 1 if track is ship else 0], track.R[idx, 1, 1 if track is ship else 0],
+                  color=colour, scale=25, width=0.004)  # fmt: skip
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("Fig. 4: trajectories (arrows: heading)")
+    ax.legend(fontsize=8)
+    files.append(_save(fig, out_dir / "fig4_trajectories.png"))
+
+    if nav is not None:
+        t = nav["t_s"]
+        true_rel = series.true_relative_at(t)
+        err = np.hypot(*(nav["p_Qp_M"][:, :2] - true_rel[:, :2]).T)
+        err[~nav["valid"]] = np.nan
+        # Fig. 5: relative error, estimate vs GPS-only
+        fig, ax = plt.subplots(figsize=(8, 4))
+        _phase_bands(ax, series)
+        ax.plot(t, _gps_relative_error(series, t), color="C3", lw=1, label="GPS-only relative error")
+        ax.plot(t, err, color="C2", lw=1, label=f"relative estimate error ({series.extra.get('estimator', 'estimate')})")
+        ax.set_yscale("log")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("horizontal relative error (m)")
+        ax.set_title("Fig. 5: relative position error")
+        ax.legend(fontsize=8)
+        files.append(_save(fig, out_dir / "fig5_relative_error.png"))
+
+        # Fig. 6: tag attitude in BFI vs truth
+        valid = nav["valid"]
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        true_R = series.true_R_Qp_M_at(t)
+        est_e = np.degrees(np.array([euler_zyx_from_R(R) for R in nav["R_Qp_M"]]).reshape(-1, 3))
+        true_e = np.degrees(np.array([euler_zyx_from_R(R) for R in true_R]).reshape(-1, 3))
+        for k, (axk, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
+            axk.plot(t, true_e[:, k], color="k", lw=0.8, label="truth")
+            axk.plot(t[valid], est_e[valid, k], ".", ms=1.5, color="C2", label="estimate")
+            axk.set_ylabel(f"{name} (deg)")
+        axes[0].legend(fontsize=8)
+        axes[0].set_title("Fig. 6: pad attitude in the BFI frame")
+        axes[-1].set_xlabel("time (s)")
+        files.append(_save(fig, out_dir / "fig6_tag_attitude.png"))
+
+        # Fig. 7: tracking in stage C
+        phase = phase_at(series.phases, t)
+        sel = np.isin(phase, ["track", "descend"])
+        fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+        for k, (axk, name) in enumerate(zip(axes, ("x (BFI)", "y (BFI)"), strict=True)):
+            axk.plot(t[sel], true_rel[sel, k], color="k", lw=0.8, label="truth")
+            axk.plot(t[sel & valid], nav["p_Qp_M"][sel & valid, k], color="C2", lw=0.8, label="estimate")
+            axk.axhline(0, color="#888888", lw=0.5)
+            axk.set_ylabel(f"pad {name} (m)")
+        axes[0].legend(fontsize=8)
+        axes[0].set_title("Fig. 7: relative tracking (pad position in BFI)")
+        axes[-1].set_xlabel("time (s)")
+        files.append(_save(fig, out_dir / "fig7_tracking.png"))
+
+    _, table = stage_rms_table(series) if nav is not None else ({}, "")
+    if table:
+        (out_dir / "table1_stage_rms.md").write_text(table)
+        files.append(out_dir / "table1_stage_rms.md")
+    return PlotResult(files, table)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

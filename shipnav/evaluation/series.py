@@ -1,0 +1,168 @@
+"""A run's log as time series: truth, estimates, GPS, phases, aligned for metrics and plots.
+
+:func:`load_series` reads a shipnav MCAP log once into numpy arrays; :func:`truth_at`
+interpolates the truth at other stamps (estimates, GPS fixes) so errors can be formed.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, yaw_from_R
+from shipnav.io.mcap_log import LogReader
+from shipnav.io.scenario import parse_scenario
+from shipnav.records import GpsFix, GpsSource, MissionPhase, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections
+
+__all__ = ["RunSeries", "load_series", "phase_at"]
+
+NS = 1_000_000_000
+
+
+@dataclass(slots=True)
+class Track:
+    """Stamped positions (N, 3) with rotations (N, 3, 3)."""
+
+    t_s: np.ndarray
+    p: np.ndarray
+    R: np.ndarray
+
+    def p_at(self, t_s: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(t_s, self.t_s, self.p[:, k]) for k in range(3)], axis=1)
+
+    def R_at(self, t_s: np.ndarray) -> np.ndarray:
+        idx = np.clip(np.searchsorted(self.t_s, t_s), 0, len(self.t_s) - 1)
+        return self.R[idx]
+
+
+@dataclass(slots=True)
+class RunSeries:
+    """Everything the figures and metrics of one run need."""
+
+    path: Path
+    quad: Track | None
+    ship: Track | None
+    nav: list[NavEstimate]
+    gps_quad: tuple[np.ndarray, np.ndarray]  # (t_s, p_E)
+    gps_ship: tuple[np.ndarray, np.ndarray]
+    phases: list[tuple[float, str]]
+    heading_bias: tuple[np.ndarray, np.ndarray]  # truth (t_s, rad)
+    tag_t_s: np.ndarray
+    end_s: float
+    datum: Datum | None = None
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def has_truth(self) -> bool:
+        return self.quad is not None and self.ship is not None and len(self.quad.t_s) > 1 and len(self.ship.t_s) > 1
+
+    def nav_arrays(self) -> dict[str, np.ndarray]:
+        n = self.nav
+        return {
+            "t_s": np.array([e.stamp_ns / NS for e in n]),
+            "p_Qp_M": np.array([e.p_Qp_M for e in n]).reshape(-1, 3),
+            "v_Qp_M": np.array([e.v_Qp_M for e in n]).reshape(-1, 3),
+            "valid": np.array([e.relative_valid for e in n], dtype=bool),
+            "p_E_Q": np.array([e.p_E_Q for e in n]).reshape(-1, 3),
+            "p_E_S": np.array([e.p_E_S for e in n]).reshape(-1, 3),
+            "yaw_rad": np.array([e.yaw_rad for e in n]),
+            "heading_bias_rad": np.array([e.heading_bias_rad for e in n]),
+            "heading_bias_var": np.array([e.heading_bias_var_rad2 for e in n]),
+            "cov_relative": np.array([e.cov_relative for e in n]).reshape(-1, 6, 6),
+            "R_Qp_M": np.array([e.R_Qp_M for e in n]).reshape(-1, 3, 3),
+        }
+
+    def true_relative_at(self, t_s: np.ndarray) -> np.ndarray:
+        """True ``p_Qp_M`` at the given stamps (the pad in the true BFI frame)."""
+        assert self.quad is not None and self.ship is not None
+        pq, Rq, ps = self.quad.p_at(t_s), self.quad.R_at(t_s), self.ship.p_at(t_s)
+        return np.array([relative_position_bfi(Transform(R, p), s) for R, p, s in zip(Rq, pq, ps, strict=True)]).reshape(-1, 3)
+
+    def true_R_Qp_M_at(self, t_s: np.ndarray) -> np.ndarray:
+        """True pad attitude in BFI: ``Rz(yaw_Q)^T R_E_M``."""
+        assert self.quad is not None and self.ship is not None
+        out = []
+        for Rq, Rm in zip(self.quad.R_at(t_s), self.ship.R_at(t_s), strict=True):
+            c, s = np.cos(yaw_from_R(Rq)), np.sin(yaw_from_R(Rq))
+            Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            out.append(Rz.T @ Rm)
+        return np.array(out).reshape(-1, 3, 3)
+
+
+def phase_at(phases: list[tuple[float, str]], t_s: np.ndarray) -> np.ndarray:
+    """The phase name in force at each stamp ('' before the first)."""
+    if not phases:
+        return np.array([""] * len(t_s), dtype=object)
+    starts = np.array([p[0] for p in phases])
+    names = np.array([p[1] for p in phases] + [""], dtype=object)
+    idx = np.searchsorted(starts, t_s, side="right") - 1
+    return np.where(idx >= 0, names[np.clip(idx, 0, None)], "")
+
+
+def _track(stamps: list[float], poses: list) -> Track | None:
+    if not stamps:
+        return None
+    return Track(np.array(stamps), np.array([T.p for T in poses]), np.array([T.R for T in poses]))
+
+
+def load_series(path: str | Path, *, nav_topic: str | None = None) -> RunSeries:
+    """Read a log's truth, estimates, GPS fixes, tag stamps and phases."""
+    path = Path(path)
+    quad_t, quad_T, ship_t, ship_T = [], [], [], []
+    nav: list[NavEstimate] = []
+    gps = {GpsSource.QUAD: ([], []), GpsSource.SHIP: ([], [])}
+    phases: list[tuple[float, str]] = []
+    hb_t, hb = [], []
+    tag_t = []
+    end_ns = 0
+    with LogReader(path) as reader:
+        datum = None
+        if reader.scenario_toml:
+            scn = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path} (embedded scenario)")
+            datum = Datum(scn.datum.lat_deg, scn.datum.lon_deg, scn.datum.alt_m)
+        fixes: list[GpsFix] = []
+        for rec in reader.records():
+            end_ns = max(end_ns, rec.stamp_ns)
+            if isinstance(rec, QuadTruth):
+                quad_t.append(rec.stamp_ns / NS)
+                quad_T.append(rec.T_E_Q)
+            elif isinstance(rec, ShipTruth):
+                ship_t.append(rec.stamp_ns / NS)
+                ship_T.append(rec.T_E_M)
+            elif isinstance(rec, NavEstimate):
+                nav.append(rec)
+            elif isinstance(rec, GpsFix):
+                fixes.append(rec)
+            elif isinstance(rec, MissionPhase):
+                phases.append((rec.stamp_ns / NS, rec.phase.value))
+            elif isinstance(rec, SensorBiasTruth):
+                hb_t.append(rec.stamp_ns / NS)
+                hb.append(rec.heading_bias_rad)
+            elif isinstance(rec, TagDetections) and rec.detections:
+                tag_t.append(rec.stamp_ns / NS)
+    if datum is None and fixes:
+        datum = Datum(fixes[0].lat_deg, fixes[0].lon_deg, 0.0)
+    for fix in fixes:
+        ts, ps = gps[fix.source]
+        ts.append(fix.stamp_ns / NS)
+        ps.append(geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.alt_m, datum))  # type: ignore[arg-type]
+
+    def arr(pair: tuple[list, list]) -> tuple[np.ndarray, np.ndarray]:
+        return np.array(pair[0]), np.array(pair[1]).reshape(-1, 3)
+
+    return RunSeries(
+        path=path,
+        quad=_track(quad_t, quad_T),
+        ship=_track(ship_t, ship_T),
+        nav=nav,
+        gps_quad=arr(gps[GpsSource.QUAD]),
+        gps_ship=arr(gps[GpsSource.SHIP]),
+        phases=phases,
+        heading_bias=(np.array(hb_t), np.array(hb)),
+        tag_t_s=np.array(tag_t),
+        end_s=end_ns / NS,
+        datum=datum,
+    )

@@ -1,0 +1,245 @@
+"""The closed-loop runner: world -> estimator -> mission -> world, recorded to a log.
+
+One control tick per ``1 / control.relative_rate_hz`` (the mission runs its inertial
+stages at ``control.inertial_rate_hz`` inside that). Between ticks the world integrates
+the held attitude command and returns every record that arrives; measurements go to
+the estimator (truth only to the ``truth`` oracle) and everything goes to the log.
+
+The result is a :class:`MissionResult`, whose :meth:`MissionResult.summary` is the
+summary JSON contract (issue 4): ``scenario``, ``seed``, ``estimator``, ``outcome``,
+``landed``, ``touchdown``, ``phases``, ``rms``, ``sim_time_s``, ``wall_time_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from shipnav.config import Scenario
+from shipnav.control.mission import Mission
+from shipnav.estimation.base import create_estimator
+from shipnav.frames import Datum, geodetic_to_enu, relative_position_bfi
+from shipnav.records import (
+    AttitudeCommand,
+    GpsFix,
+    GpsSource,
+    NavEstimate,
+    Phase,
+    QuadTruth,
+    SensorBiasTruth,
+    ShipTruth,
+    WindTruth,
+)
+from shipnav.sim.world import Contact, World
+
+__all__ = ["MissionResult", "PhaseSpan", "run_mission", "touchdown_outcome"]
+
+NS = 1_000_000_000
+TRUTH_TYPES = (QuadTruth, ShipTruth, WindTruth, SensorBiasTruth)
+STAGE_C = (Phase.TRACK, Phase.DESCEND)
+
+
+@dataclass(slots=True)
+class PhaseSpan:
+    name: str
+    start_s: float
+    end_s: float
+
+
+@dataclass(slots=True)
+class _Rms:
+    """Running sums of squares for the per-phase RMS figures."""
+
+    sums: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def add(self, key: str, value: float) -> None:
+        self.sums[key] = self.sums.get(key, 0.0) + value * value
+        self.counts[key] = self.counts.get(key, 0) + 1
+
+    def value(self, key: str) -> float | None:
+        n = self.counts.get(key, 0)
+        return math.sqrt(self.sums[key] / n) if n else None
+
+
+@dataclass(slots=True)
+class MissionResult:
+    """Everything a closed-loop run reports (see :meth:`summary`)."""
+
+    scenario: str
+    seed: int
+    estimator: str
+    outcome: str
+    contact: Contact | None
+    phases: list[PhaseSpan]
+    rms: dict[str, dict[str, float | None]]
+    sim_time_s: float
+    wall_time_s: float
+    first_tag_s: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def landed(self) -> bool:
+        return self.outcome == "landed"
+
+    def summary(self) -> dict[str, Any]:
+        """The summary JSON contract (extend freely, never rename)."""
+        touchdown = {"t_s": None, "horizontal_error_m": None, "vertical_speed_mps": None, "tilt_deg": None}
+        if self.contact is not None:
+            touchdown = {
+                "t_s": self.contact.t_ns / NS,
+                "horizontal_error_m": float(np.hypot(*self.contact.p_M_m[:2])),
+                "vertical_speed_mps": float(abs(self.contact.v_rel_M_mps[2])),
+                "tilt_deg": float(self.contact.tilt_deg),
+            }
+        return {
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "estimator": self.estimator,
+            "outcome": self.outcome,
+            "landed": self.landed,
+            "touchdown": touchdown,
+            "phases": [{"name": p.name, "start_s": p.start_s, "end_s": p.end_s} for p in self.phases],
+            "rms": self.rms,
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "first_tag_s": self.first_tag_s,
+            **self.extra,
+        }
+
+
+def touchdown_outcome(contact: Contact, scenario: Scenario) -> str:
+    """``landed`` (on the pad, gentle, level enough), ``crashed`` (on the pad, too hard or tilted) or ``missed``."""
+    td = scenario.touchdown
+    if float(np.hypot(*contact.p_M_m[:2])) > td.pad_radius_m:
+        return "missed"
+    if abs(float(contact.v_rel_M_mps[2])) > td.max_vertical_speed_mps or contact.tilt_deg > td.max_tilt_deg:
+        return "crashed"
+    return "landed"
+
+
+def run_mission(
+    scenario: Scenario,
+    *,
+    estimator: str = "ekf",
+    seed: int = 0,
+    log: Any | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> MissionResult:
+    """Fly the whole mission once; write every record to ``log`` (a LogWriter) if given."""
+    wall0 = time.perf_counter()
+    world = World(scenario, seed)
+    est = create_estimator(estimator, scenario)
+    mission = Mission(scenario)
+    uses_truth = bool(getattr(est, "uses_truth", False))
+    datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
+    if log is not None:
+        log.write_static_tf(0, world.camera.T_Q_C)
+
+    tick_ns = round(NS / scenario.control.relative_rate_hz)
+    end_ns = int(scenario.scenario.duration_s * NS)
+    command = AttitudeCommand(0, 0.0, 0.0, 0.0, scenario.quadrotor.mass_kg * 9.81)
+    phases: list[PhaseSpan] = []
+    rms = _Rms()
+    gps_quad: np.ndarray | None = None
+    gps_ship: np.ndarray | None = None
+    first_tag_s: float | None = None
+    outcome = "timeout"
+    t_ns = 0
+    next_progress = 0.0
+    while t_ns < end_ns:
+        t_next = t_ns + tick_ns
+        for record in world.step(command, t_next):
+            if log is not None:
+                log.write(record)
+            if isinstance(record, TRUTH_TYPES):
+                if uses_truth:
+                    est.process(record)
+                continue
+            if isinstance(record, GpsFix):
+                p = geodetic_to_enu(record.lat_deg, record.lon_deg, record.alt_m, datum)
+                if record.source is GpsSource.QUAD:
+                    gps_quad = p
+                else:
+                    gps_ship = p
+            elif first_tag_s is None and getattr(record, "detections", None):
+                first_tag_s = record.stamp_ns / NS
+            est.process(record)
+        t_ns = t_next
+        if world.contact is not None:
+            outcome = touchdown_outcome(world.contact, scenario)
+            break
+        nav = est.estimate(t_ns)
+        status = mission.update(t_ns, nav)
+        command = status.command
+        est.process(command)
+        if status.phase_change is not None:
+            if phases:
+                phases[-1].end_s = t_ns / NS
+            phases.append(PhaseSpan(status.phase_change.phase.value, t_ns / NS, t_ns / NS))
+        if log is not None:
+            if nav is not None:
+                log.write(nav)
+            log.write(command)
+            if status.phase_change is not None:
+                log.write(status.phase_change)
+            for event in est.drain_events():
+                log.write(event)
+        else:
+            est.drain_events()
+        if nav is not None:
+            _accumulate(rms, mission.phase, nav, world.quad_truth(), world.ship_truth(), gps_quad, gps_ship)
+        if status.finished is not None:
+            outcome = status.finished
+            break
+        if progress is not None and t_ns / end_ns >= next_progress:
+            progress(t_ns / end_ns)
+            next_progress += 0.01
+    if phases:
+        phases[-1].end_s = t_ns / NS
+    if world.contact is not None and phases:
+        phases.append(PhaseSpan(Phase.TOUCHDOWN.value, t_ns / NS, t_ns / NS))
+    phase_names = [Phase.RENDEZVOUS, Phase.ACQUIRE, Phase.TRACK, Phase.DESCEND, Phase.ABORT]
+    rms_out = {
+        p.value: {k: rms.value(f"{p.value}/{k}") for k in ("relative_estimate_m", "relative_gps_m", "tracking_m")}
+        for p in phase_names
+        if any(key.startswith(p.value + "/") for key in rms.counts)
+    }
+    return MissionResult(
+        scenario=scenario.scenario.name,
+        seed=seed,
+        estimator=estimator,
+        outcome=outcome,
+        contact=world.contact,
+        phases=phases,
+        rms=rms_out,
+        sim_time_s=t_ns / NS,
+        wall_time_s=time.perf_counter() - wall0,
+        first_tag_s=first_tag_s,
+    )
+
+
+def _accumulate(
+    rms: _Rms,
+    phase: Phase,
+    nav: NavEstimate,
+    quad: QuadTruth,
+    ship: ShipTruth,
+    gps_quad: np.ndarray | None,
+    gps_ship: np.ndarray | None,
+) -> None:
+    key = phase.value
+    true_rel = relative_position_bfi(quad.T_E_Q, ship.T_E_M.p)
+    if nav.relative_valid:
+        rms.add(f"{key}/relative_estimate_m", float(np.hypot(*(nav.p_Qp_M[:2] - true_rel[:2]))))
+    if gps_quad is not None and gps_ship is not None:
+        d_gps = gps_ship[:2] - gps_quad[:2]
+        d_true = ship.T_E_M.p[:2] - quad.T_E_Q.p[:2]
+        rms.add(f"{key}/relative_gps_m", float(np.hypot(*(d_gps - d_true))))
+    if phase in STAGE_C:
+        rms.add(f"{key}/tracking_m", float(np.hypot(*true_rel[:2])))
