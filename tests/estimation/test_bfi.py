@@ -8,7 +8,7 @@ import pytest
 from ekf_synthetic import SynthConfig, generate, quiet, run, truth_velocity_prior
 from scipy.stats import chi2
 
-from shipnav.config import EkfConfig, Scenario
+from shipnav.config import EkfConfig, MissionConfig, Scenario
 from shipnav.estimation.bfi import BfiRelativeFilter
 from shipnav.estimation.common import PadLayout
 from shipnav.estimation.ekf import EkfEstimator
@@ -217,7 +217,7 @@ def test_gate_rejects_a_20_sigma_tag_outlier(nominal):
 
 
 def test_tag_loss_marks_invalid_keeps_propagating_and_reinitialises():
-    scenario = Scenario()
+    scenario = Scenario(mission=MissionConfig(tag_loss_timeout_s=1.0))  # the timings below assume 1 s
     run_ = generate(SynthConfig(duration_s=12.0, seed=9, occlusions_s=((4.0, 7.0),)), scenario)
     est = EkfEstimator(scenario)
     trace = run(est, run_, every=5)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 from ekf_synthetic import SynthConfig, generate
 
-from shipnav.config import Scenario
+from shipnav.config import MissionConfig, Scenario
 from shipnav.estimation.base import create_estimator
 from shipnav.estimation.truth import TruthEstimator
 from shipnav.records import ImuSample, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections
@@ -69,7 +69,7 @@ def test_extrapolates_at_constant_velocity_between_truth_records():
 
 
 def test_relative_valid_follows_detection_arrival_and_tag_loss_timeout():
-    scenario = Scenario()
+    scenario = Scenario(mission=MissionConfig(tag_loss_timeout_s=1.0))  # the timings below assume 1 s
     run_ = generate(SynthConfig(duration_s=8.0, seed=43, latency_s=0.3, occlusions_s=((3.0, 5.0),)), scenario)
     out = feed_all(TruthEstimator(scenario), run_)
     t = np.array([s for s, _ in out]) / NS
