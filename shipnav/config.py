@@ -245,7 +245,7 @@ class GpsConfig(Section):
     enabled: bool = param(True, "the receiver reports at all")
     rate_hz: float = param(10.0, "fix rate", gt=0.0)
     noise_std_m: Vec2 = param((0.5, 1.0), "white noise std (horizontal, vertical)", ge=0.0, length=2)
-    bias_std_m: Vec2 = param((3.5, 4.0), "steady-state std of the Gauss-Markov bias (horizontal per axis, vertical)", ge=0.0, length=2)
+    bias_std_m: Vec2 = param((3.5, 1.0), "steady-state std of the Gauss-Markov bias (horizontal per axis, vertical)", ge=0.0, length=2)
     bias_tau_s: float = param(300.0, "correlation time of the bias", gt=0.0)
     initial_bias_E_m: Vec3 | None = param(None, "bias at t = 0; unset draws it from the stationary distribution")
     velocity: bool = param(False, "also report velocity")
@@ -270,7 +270,7 @@ class PadTagConfig(Section):
 
 
 def _default_pad() -> tuple[PadTagConfig, ...]:
-    return (PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.0)), PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, 0.55)))
+    return (PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.9)), PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, 0.0)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -319,9 +319,9 @@ class ControlConfig(Section):
     approach_speed_mps: float = param(5.0, "v_m, rendezvous speed (> ship speed)", gt=0.0)
     rendezvous_at_gains: Vec2 = param((0.04, 0.3), "[K_at,i, K_at,d]", ge=0.0, length=2)
     rendezvous_ct_gains: Vec3 = param((0.2, 0.04, 0.4), "[K_ct,p, K_ct,i, K_ct,d]", ge=0.0, length=3)
-    inertial_gains: Vec3 = param((0.2, 0.15, 0.85), "acquisition [K_E,p, K_E,i, K_E,d]", ge=0.0, length=3)
-    relative_gains: Vec3 = param((0.6, 0.3, 0.85), "relative [K_r,p, K_r,i, K_r,d]", ge=0.0, length=3)
-    altitude_gains: Vec3 = param((1.5, 0.3, 2.0), "altitude [K_p, K_i, K_d]", ge=0.0, length=3)
+    inertial_gains: Vec3 = param((0.4, 0.05, 1.0), "acquisition [K_E,p, K_E,i, K_E,d] (paper: 0.2, 0.15, 0.85)", ge=0.0, length=3)
+    relative_gains: Vec3 = param((0.6, 0.1, 1.2), "relative [K_r,p, K_r,i, K_r,d] (paper: 0.6, 0.3, 0.85)", ge=0.0, length=3)
+    altitude_gains: Vec3 = param((4.0, 0.5, 4.0), "altitude [K_p, K_i, K_d]", ge=0.0, length=3)
     max_horizontal_accel_mps2: float = param(5.0, "saturation of [u_x, u_y]", gt=0.0)
     integrator_limit_mps2: float = param(3.0, "anti-windup clamp on each integral term", gt=0.0)
     integrator_seeding: bool = param(True, "carry integrators across controller switches (paper)")
@@ -335,9 +335,9 @@ class MissionConfig(Section):
     switch_radius_m: float = param(15.0, "A -> B inside this distance of the ship estimate", gt=0.0)
     min_time_to_rendezvous_s: float = param(3.0, "A -> B when t_r drops below this", ge=0.0)
     acquisition_altitude_m: float = param(10.0, "altitude above the deck while acquiring", gt=0.0)
-    tag_loss_timeout_s: float = param(1.0, "coast on prediction this long after the tag is lost, then revert to B", gt=0.0)
+    tag_loss_timeout_s: float = param(2.0, "coast on prediction this long after the tag is lost, then revert to B", gt=0.0)
     descent_threshold_m: float = param(0.3, "start (and keep) descending while the horizontal relative error is below", gt=0.0)
-    descent_rate_mps: float = param(0.6, "descent speed relative to the deck", gt=0.0)
+    descent_rate_mps: float = param(0.4, "descent speed relative to the deck", gt=0.0)
     final_descent_height_m: float = param(0.5, "below this height above the deck, descend without holding", ge=0.0)
     search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
     search_period_s: float = param(20.0, "period of one search circle", gt=0.0)

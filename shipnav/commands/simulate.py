@@ -1,7 +1,9 @@
-"""``shipnav simulate``: run the simulated world and write an MCAP log.
+"""``shipnav simulate``: fly the whole mission in simulation and write an MCAP log and a summary.
 
-For now only the test mode ``--fly hover|waypoints``: the vehicle flies setpoints on *truth*
-state (no estimator, no mission), logging truth, every sensor stream and ``/tf``.
+``shipnav simulate --scenario paper --estimator ekf --seed 1 -o run.mcap --summary run.json``
+flies rendezvous, tag acquisition, relative tracking, descent and touchdown with the chosen
+estimator. The test mode ``--fly hover|waypoints`` instead flies setpoints on *truth* state
+(no estimator, no mission), to exercise the world alone.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("simulate", help="simulate a run and write an MCAP log", description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="paper", help="scenario name (datasets/scenarios) or path to a TOML file")
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream (>= 0)")
+    p.add_argument("--estimator", default="ekf", help="estimator feeding the controller (ekf, fgo, truth, ...; default ekf)")
+    p.add_argument("--summary", type=Path, default=None, help="write the summary JSON here (default: next to the log)")
     p.add_argument("--fly", choices=FLY_MODES, help="TEST MODE: fly setpoints on truth state instead of the mission")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: [scenario] duration_s)")
     p.add_argument("-o", "--output", required=True, type=Path, help="MCAP log to write")
@@ -45,17 +49,59 @@ def format_result(result: SetpointResult, output: Path) -> str:
     return "\n".join(lines)
 
 
+def format_summary(summary: dict, output: Path) -> str:
+    td = summary["touchdown"]
+    lines = [
+        f"{summary['scenario']} / {summary['estimator']} / seed {summary['seed']}: {summary['outcome'].upper()} "
+        f"after {summary['sim_time_s']:.1f} s simulated ({summary['wall_time_s']:.1f} s wall) -> {output}",
+    ]
+    if td["t_s"] is not None:
+        lines.append(
+            f"  touchdown at {td['t_s']:.1f} s: {td['horizontal_error_m']:.2f} m from the pad centre, "
+            f"{td['vertical_speed_mps']:.2f} m/s relative to the deck, tilt {td['tilt_deg']:.1f} deg"
+        )
+    lines.append("  phases: " + ", ".join(f"{p['name']} {p['start_s']:.1f}-{p['end_s']:.1f} s" for p in summary["phases"]))
+    for phase, values in summary["rms"].items():
+        shown = ", ".join(f"{k} {v:.3f}" for k, v in values.items() if v is not None)
+        if shown:
+            lines.append(f"  RMS {phase}: {shown}")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.fly is None:
-        raise UsageError("--fly hover|waypoints is required: only the test mode is implemented so far")
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0; got {args.seed}")
     scenario = load_scenario(args.scenario)
     duration = scenario.scenario.duration_s if args.duration is None else args.duration
     if not duration > 0.0:
         raise UsageError(f"--duration must be > 0; got {duration}")
+    if args.fly is None:
+        return _run_mission(args, scenario, duration)
     meta = {"mode": f"fly-{args.fly}", "seed": str(args.seed), "scenario": str(args.scenario)}
     with LogWriter(args.output, force=args.force, scenario_toml=dump_scenario(scenario), metadata=meta) as log:
         result = fly_setpoints(scenario, args.seed, args.fly, duration, sink=log.write, static_tf=log.write_static_tf)
     print(format_result(result, args.output))
+    return 0
+
+
+def _run_mission(args: argparse.Namespace, scenario, duration: float) -> int:
+    import dataclasses
+
+    from shipnav.estimation.base import create_estimator
+    from shipnav.io.summary import write_summary
+    from shipnav.sim.runner import run_mission
+
+    create_estimator(args.estimator, scenario)  # unknown names fail before any file is touched
+    if duration != scenario.scenario.duration_s:
+        scenario = dataclasses.replace(scenario, scenario=dataclasses.replace(scenario.scenario, duration_s=duration))
+    summary_path = args.summary or args.output.with_suffix(".json")
+    if summary_path.exists() and not args.force:
+        raise UsageError(f"{summary_path}: exists; use --force to overwrite")
+    meta = {"mode": "mission", "seed": str(args.seed), "scenario": str(args.scenario), "estimator": args.estimator}
+    with LogWriter(args.output, force=args.force, scenario_toml=dump_scenario(scenario), metadata=meta) as log:
+        result = run_mission(scenario, estimator=args.estimator, seed=args.seed, log=log)
+    summary = result.summary()
+    write_summary(summary_path, summary)
+    print(format_summary(summary, args.output))
+    print(f"  summary: {summary_path}")
     return 0
