@@ -34,14 +34,13 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import zstandard
-from mcap.writer import CompressionType
-from mcap.writer import Writer as _McapWriter
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from shipnav import __version__
 from shipnav.errors import LogError
 from shipnav.frames import Transform
+from shipnav.io.mcap_write import ChunkedMcapWriter
 from shipnav.io.ros_convert import ROLE_TOPICS, ROLE_TYPES, decode_imu_cdr, decode_message, encode_record, encode_static_tf
 from shipnav.io.ros_types import schema_text, typestore
 from shipnav.records import NS_PER_S, Record
@@ -117,7 +116,7 @@ class LogWriter:
         self._channels: dict[str, tuple[int, str]] = {}
         self._schemas: dict[str, int] = {}
         self._closed = False
-        self._w = _McapWriter(self._stream, chunk_size=_MAX_CHUNK_BYTES, compression=CompressionType.ZSTD)
+        self._w = ChunkedMcapWriter(self._stream, chunk_size=_MAX_CHUNK_BYTES)
         self._w.start(profile="ros2", library=f"shipnav {__version__}")
         self._w.add_metadata("shipnav/run", run_meta)
         if scenario_toml is not None:
@@ -129,8 +128,14 @@ class LogWriter:
         """Log one record (``topic`` overrides its default topic; derived views keep theirs)."""
         if self._closed:
             raise LogError(f"{self.path}: write after close")
+        channels, w = self._channels, self._w
         for name, msgtype, log_ns, pub_ns, data in encode_record(record, topic):
-            self._add(name, msgtype, log_ns, pub_ns, data)
+            channel = channels.get(name)
+            if channel is None or channel[1] != msgtype:
+                channel = self._channel(name, msgtype)
+            if log_ns >= self._chunk_end_ns:
+                self._next_chunk(log_ns)
+            w.add_message(channel[0], log_ns, pub_ns, data)
 
     def write_static_tf(self, stamp_ns: int, T_Q_C: Transform) -> None:
         """``/tf_static``: the camera mounting ``base_link -> camera`` (write once, at the start)."""
@@ -152,18 +157,25 @@ class LogWriter:
 
     def _add(self, topic: str, msgtype: str, log_ns: int, pub_ns: int, data: bytes | memoryview) -> None:
         channel = self._channels.get(topic)
-        if channel is None:
-            channel = self._register(topic, msgtype)
-        elif channel[1] != msgtype:
-            raise LogError(f"{self.path}: topic {topic} has type {channel[1]}, cannot also log {msgtype} on it")
+        if channel is None or channel[1] != msgtype:
+            channel = self._channel(topic, msgtype)
         if log_ns >= self._chunk_end_ns:
-            # Close the chunk every chunk_duration_s of log time, so that a killed run loses little.
-            if self._chunk_end_ns >= 0:
-                self._w.flush()
-            self._chunk_end_ns = log_ns + self._chunk_ns
-        self._w.add_message(channel[0], log_ns, data, pub_ns)
+            self._next_chunk(log_ns)
+        self._w.add_message(channel[0], log_ns, pub_ns, data)
 
-    def _register(self, topic: str, msgtype: str) -> tuple[int, str]:
+    def _next_chunk(self, log_ns: int) -> None:
+        # Close the chunk every chunk_duration_s of log time, so that a killed run loses little.
+        if self._chunk_end_ns >= 0:
+            self._w.flush()
+        self._chunk_end_ns = log_ns + self._chunk_ns
+
+    def _channel(self, topic: str, msgtype: str) -> tuple[int, str]:
+        """The channel of ``topic`` (registered with its schema on first use); a topic keeps one type."""
+        channel = self._channels.get(topic)
+        if channel is not None:
+            if channel[1] != msgtype:
+                raise LogError(f"{self.path}: topic {topic} has type {channel[1]}, cannot also log {msgtype} on it")
+            return channel
         schema_id = self._schemas.get(msgtype)
         if schema_id is None:
             schema_id = self._w.register_schema(msgtype, "ros2msg", schema_text(msgtype).encode("utf-8"))
@@ -434,7 +446,7 @@ class _McapFile:
                 raise LogError(f"chunk compression {chunk.compression!r} not supported (zstd, lz4 or none)")
         except ImportError:
             raise LogError("lz4-compressed chunk: install the 'lz4' package to read it") from None
-        except zstandard.ZstdError as exc:
+        except (zstandard.ZstdError, OverflowError, MemoryError) as exc:  # damaged bytes, or a damaged uncompressed size
             raise LogError(f"corrupt chunk at byte {chunk.offset}: {_first_line(exc)}") from None
         if len(data) != chunk.uncompressed_size or (check_crc and zlib.crc32(data) != check_crc):
             raise LogError(f"corrupt chunk at byte {chunk.offset} (size or CRC mismatch)")

@@ -24,7 +24,7 @@ import numpy as np
 
 from shipnav.errors import LogError
 from shipnav.frames import R_from_q_wxyz, Transform, rot_z
-from shipnav.io.cdr_fast import CDR_LE_HEADER, imu_packer, imu_unpacker
+from shipnav.io.cdr_fast import CDR_LE_HEADER, cdr_string, cdr_struct, imu_packer, imu_unpacker
 from shipnav.io.ros_types import typestore
 from shipnav.records import (
     NS_PER_S,
@@ -129,10 +129,6 @@ _TS = typestore()
 _T = _TS.types
 _Time = _T["builtin_interfaces/msg/Time"]
 _Header = _T["std_msgs/msg/Header"]
-_Vector3 = _T["geometry_msgs/msg/Vector3"]
-_Point = _T["geometry_msgs/msg/Point"]
-_Quaternion = _T["geometry_msgs/msg/Quaternion"]
-_Pose = _T["geometry_msgs/msg/Pose"]
 _serialize = _TS.serialize_cdr
 _LOG_INFO = 20
 _NAVSAT_STATUS_FIX = 0
@@ -191,43 +187,37 @@ def _q_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
     return x / n, y / n, z / n, w / n
 
 
-def _quaternion(R: np.ndarray) -> Any:
-    x, y, z, w = _q_xyzw(R)
-    return _Quaternion(x=x, y=y, z=z, w=w)
-
-
 def _R(q: Any) -> np.ndarray:
     return R_from_q_wxyz(np.array([q.w, q.x, q.y, q.z], dtype=float))
-
-
-def _vector3(v: np.ndarray) -> Any:
-    x, y, z = np.asarray(v, dtype=float).tolist()
-    return _Vector3(x=x, y=y, z=z)
 
 
 def _xyz(v: Any) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
-def _pose(T: Transform) -> Any:
-    x, y, z = T.p.tolist()
-    return _Pose(position=_Point(x=x, y=y, z=z), orientation=_quaternion(T.R))
-
-
 def _transform_of(pose: Any) -> Transform:
     return Transform(_R(pose.orientation), _xyz(pose.position))
 
 
-def _flat(a: np.ndarray, n: int) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64).reshape(n)
+_ZERO3 = (0.0, 0.0, 0.0)
+_ZERO18 = (0.0,) * 18
+_ZERO36 = (0.0,) * 36
 
 
-def _cov6(pos: np.ndarray | None = None) -> np.ndarray:
-    """ROS 6x6 covariance (x, y, z, rot x, rot y, rot z), row-major, with a 3x3 block in the top left."""
-    out = np.zeros((6, 6))
-    if pos is not None:
-        out[:3, :3] = pos
-    return out.reshape(36)
+def _cov6_values(pos: np.ndarray) -> list[float]:
+    """:func:`_cov6` as the 36 floats of a packed message."""
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(pos, dtype=float).reshape(3, 3).tolist()
+    return [a, b, c, 0.0, 0.0, 0.0, d, e, f, 0.0, 0.0, 0.0, g, h, i, 0.0, 0.0, 0.0, *_ZERO18]
+
+
+def _values(a: Any, n: int) -> list[float]:
+    """An array's ``n`` entries, row-major, as Python floats."""
+    return np.asarray(a, dtype=float).reshape(n).tolist()
+
+
+def _pose_values(T: Transform) -> tuple[float, ...]:
+    """``geometry_msgs/Pose`` fields of ``T``: position (x, y, z), orientation (x, y, z, w)."""
+    return (*T.p.tolist(), *_q_xyzw(T.R))
 
 
 def _split_colon(text: str) -> tuple[str, str]:
@@ -258,64 +248,74 @@ def _enc_imu(r: ImuSample, topic: str | None) -> list[Encoded]:
     return [(topic or ROLE_TOPICS["imu"], "sensor_msgs/msg/Imu", stamp, stamp, data)]
 
 
+_NAVSAT = "sensor_msgs/msg/NavSatFix"
+
+
 def _enc_gps_fix(r: GpsFix, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "GpsFix")
     quad = r.source is GpsSource.QUAD
-    msgtype = "sensor_msgs/msg/NavSatFix"
-    msg = _T[msgtype](
-        header=_header(stamp, FRAME_GPS if quad else FRAME_SHIP_GPS),
-        status=_T["sensor_msgs/msg/NavSatStatus"](status=_NAVSAT_STATUS_FIX, service=_NAVSAT_SERVICE_GPS),
-        latitude=float(r.lat_deg),
-        longitude=float(r.lon_deg),
-        altitude=float(r.alt_m),
-        position_covariance=_flat(r.cov_enu_m2, 9),
-        position_covariance_type=_COVARIANCE_TYPE_KNOWN,
+    frame = FRAME_GPS if quad else FRAME_SHIP_GPS
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(_NAVSAT, (frame,)).pack(
+        CDR_LE_HEADER,
+        sec,
+        nanosec,
+        cdr_string(frame),
+        _NAVSAT_STATUS_FIX,
+        _NAVSAT_SERVICE_GPS,
+        float(r.lat_deg),
+        float(r.lon_deg),
+        float(r.alt_m),
+        *_values(r.cov_enu_m2, 9),
+        _COVARIANCE_TYPE_KNOWN,
     )
     default = ROLE_TOPICS["gps" if quad else "ship_gps"]
-    return [(topic or default, msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    return [(topic or default, _NAVSAT, stamp, stamp, data)]
 
 
 def _enc_gps_vel(r: GpsVelocity, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "GpsVelocity")
     msgtype = "geometry_msgs/msg/TwistWithCovarianceStamped"
-    twist = _T["geometry_msgs/msg/Twist"](linear=_vector3(r.v_E_mps), angular=_Vector3(x=0.0, y=0.0, z=0.0))
-    msg = _T[msgtype](
-        header=_header(stamp, FRAME_ENU),
-        twist=_T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=_cov6(r.cov_m2ps2)),
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, (FRAME_ENU,)).pack(
+        CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_ENU), *_values(r.v_E_mps, 3), *_ZERO3, *_cov6_values(r.cov_m2ps2)
     )
     default = ROLE_TOPICS["gps_vel" if r.source is GpsSource.QUAD else "ship_gps_vel"]
-    return [(topic or default, msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    return [(topic or default, msgtype, stamp, stamp, data)]
 
 
-def _apriltag_detection(d: TagDetection) -> Any:
-    apt = _T["apriltag_msgs/msg/Point"]
-    corners = np.asarray(d.corners_px, dtype=float).reshape(4, 2).tolist()
-    cx, cy = np.asarray(d.center_px, dtype=float).reshape(2).tolist()
-    return _T["apriltag_msgs/msg/AprilTagDetection"](
-        family=d.family,
-        id=int(d.tag_id),
-        hamming=int(d.hamming),
-        goodness=0.0,
-        decision_margin=float(d.decision_margin),
-        centre=apt(x=cx, y=cy),
-        corners=[apt(x=x, y=y) for x, y in corners],
-        homography=_flat(d.homography, 9),
-    )
+def _apriltag_detection_values(d: TagDetection) -> list[Any]:
+    """``apriltag_msgs/AprilTagDetection`` fields of ``d`` (goodness 0) for :func:`cdr_struct`."""
+    return [
+        cdr_string(d.family),
+        int(d.tag_id),
+        int(d.hamming),
+        0.0,
+        float(d.decision_margin),
+        *_values(d.center_px, 2),
+        *_values(d.corners_px, 8),
+        *_values(d.homography, 9),
+    ]
+
+
+_TAGS = "shipnav_msgs/msg/TagDetectionArray"
 
 
 def _enc_tags(r: TagDetections, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "TagDetections")
     arrival = _check_stamp(r.arrival_ns, "TagDetections arrival")
-    msgtype = "shipnav_msgs/msg/TagDetectionArray"
+    n = len(r.detections)
+    layout = cdr_struct(_TAGS, (FRAME_CAMERA, *(d.family for d in r.detections)), (n, n, n))
     identity = Transform.identity()
-    msg = _T[msgtype](
-        header=_header(stamp, FRAME_CAMERA),
-        arrival=_time(arrival),
-        detections=[_apriltag_detection(d) for d in r.detections],
-        poses=[_pose(d.T_C_M if d.T_C_M is not None else identity) for d in r.detections],
-        has_pose=np.array([d.T_C_M is not None for d in r.detections], dtype=bool),
-    )
-    return [(topic or ROLE_TOPICS["tag"], msgtype, stamp, arrival, _serialize(msg, msgtype))]
+    fields: list[Any] = [CDR_LE_HEADER, *divmod(stamp, NS_PER_S), cdr_string(FRAME_CAMERA), *divmod(arrival, NS_PER_S), n]
+    for d in r.detections:
+        fields += _apriltag_detection_values(d)
+    fields.append(n)
+    for d in r.detections:
+        fields += _pose_values(d.T_C_M if d.T_C_M is not None else identity)
+    fields.append(n)
+    fields += [d.T_C_M is not None for d in r.detections]
+    return [(topic or ROLE_TOPICS["tag"], _TAGS, stamp, arrival, layout.pack(*fields))]
 
 
 def _enc_image(r: CameraImage, topic: str | None) -> list[Encoded]:
@@ -345,25 +345,43 @@ def _enc_camera_info(r: CameraInfo, topic: str | None) -> list[Encoded]:
     return [(topic or ROLE_TOPICS["camera_info"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
 
 
-def _odometry(stamp: int, child: str, T_E_X: Transform, v_X: np.ndarray, omega_X: np.ndarray, pose_cov=None, twist_cov=None) -> Any:
-    """nav_msgs/Odometry enu -> child: pose ``T_E_X``; twist in the child frame, as ROS defines it."""
-    T = _T
-    return T["nav_msgs/msg/Odometry"](
-        header=_header(stamp, FRAME_ENU),
-        child_frame_id=child,
-        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(T_E_X), covariance=_cov6(pose_cov)),
-        twist=T["geometry_msgs/msg/TwistWithCovariance"](
-            twist=T["geometry_msgs/msg/Twist"](linear=_vector3(v_X), angular=_vector3(omega_X)),
-            covariance=_cov6(twist_cov),
-        ),
+_ODOM = "nav_msgs/msg/Odometry"
+
+
+def _odometry(
+    stamp: int,
+    child: str,
+    T_E_X: Transform,
+    v_X: np.ndarray,
+    omega_X: np.ndarray,
+    pose_cov: np.ndarray | None = None,
+    twist_cov: np.ndarray | None = None,
+) -> bytes:
+    """CDR of a nav_msgs/Odometry enu -> child: pose ``T_E_X``; twist in the child frame, as ROS defines it."""
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    return cdr_struct(_ODOM, (FRAME_ENU, child)).pack(
+        CDR_LE_HEADER,
+        sec,
+        nanosec,
+        cdr_string(FRAME_ENU),
+        cdr_string(child),
+        *_pose_values(T_E_X),
+        *(_ZERO36 if pose_cov is None else _cov6_values(pose_cov)),
+        *_values(v_X, 3),
+        *_values(omega_X, 3),
+        *(_ZERO36 if twist_cov is None else _cov6_values(twist_cov)),
     )
 
 
-def _tf_message(stamp: int, parent: str, child: str, T_parent_child: Transform) -> Any:
-    x, y, z = T_parent_child.p.tolist()
-    transform = _T["geometry_msgs/msg/Transform"](translation=_Vector3(x=x, y=y, z=z), rotation=_quaternion(T_parent_child.R))
-    stamped = _T["geometry_msgs/msg/TransformStamped"](header=_header(stamp, parent), child_frame_id=child, transform=transform)
-    return _T["tf2_msgs/msg/TFMessage"](transforms=[stamped])
+_TF = "tf2_msgs/msg/TFMessage"
+
+
+def _tf_message(stamp: int, parent: str, child: str, T_parent_child: Transform) -> bytes:
+    """CDR of a tf2_msgs/TFMessage holding the one transform ``parent -> child``."""
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    return cdr_struct(_TF, (parent, child), (1,)).pack(
+        CDR_LE_HEADER, 1, sec, nanosec, cdr_string(parent), cdr_string(child), *_pose_values(T_parent_child)
+    )
 
 
 def _enc_quad_truth(r: QuadTruth, topic: str | None) -> list[Encoded]:
@@ -371,41 +389,40 @@ def _enc_quad_truth(r: QuadTruth, topic: str | None) -> list[Encoded]:
     R_E_Q = r.T_E_Q.R
     odom = _odometry(stamp, FRAME_BASE, r.T_E_Q, R_E_Q.T @ r.v_E_Q, r.omega_Q_radps)
     tf = _tf_message(stamp, FRAME_ENU, FRAME_BASE, r.T_E_Q)
-    return [
-        (topic or ROLE_TOPICS["quad_truth"], "nav_msgs/msg/Odometry", stamp, stamp, _serialize(odom, "nav_msgs/msg/Odometry")),
-        ("/tf", "tf2_msgs/msg/TFMessage", stamp, stamp, _serialize(tf, "tf2_msgs/msg/TFMessage")),
-    ]
+    return [(topic or ROLE_TOPICS["quad_truth"], _ODOM, stamp, stamp, odom), ("/tf", _TF, stamp, stamp, tf)]
 
 
 def _enc_ship_truth(r: ShipTruth, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "ShipTruth")
     odom = _odometry(stamp, FRAME_PAD, r.T_E_M, r.T_E_M.R.T @ r.v_E_M, r.omega_M_radps)
     tf = _tf_message(stamp, FRAME_ENU, FRAME_PAD, r.T_E_M)
-    return [
-        (topic or ROLE_TOPICS["ship_truth"], "nav_msgs/msg/Odometry", stamp, stamp, _serialize(odom, "nav_msgs/msg/Odometry")),
-        ("/tf", "tf2_msgs/msg/TFMessage", stamp, stamp, _serialize(tf, "tf2_msgs/msg/TFMessage")),
-    ]
+    return [(topic or ROLE_TOPICS["ship_truth"], _ODOM, stamp, stamp, odom), ("/tf", _TF, stamp, stamp, tf)]
 
 
 def _enc_wind(r: WindTruth, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "WindTruth")
     msgtype = "geometry_msgs/msg/Vector3Stamped"
-    msg = _T[msgtype](header=_header(stamp, FRAME_ENU), vector=_vector3(r.wind_E_mps))
-    return [(topic or ROLE_TOPICS["wind_truth"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, (FRAME_ENU,)).pack(CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_ENU), *_values(r.wind_E_mps, 3))
+    return [(topic or ROLE_TOPICS["wind_truth"], msgtype, stamp, stamp, data)]
 
 
 def _enc_biases(r: SensorBiasTruth, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "SensorBiasTruth")
     msgtype = "shipnav_msgs/msg/SensorBiases"
-    msg = _T[msgtype](
-        header=_header(stamp, ""),
-        heading_bias_rad=float(r.heading_bias_rad),
-        gps_bias_quad_enu_m=_vector3(r.gps_bias_quad_E_m),
-        gps_bias_ship_enu_m=_vector3(r.gps_bias_ship_E_m),
-        gyro_bias_radps=_vector3(r.gyro_bias_Q_radps),
-        accel_bias_mps2=_vector3(r.accel_bias_Q_mps2),
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, ("",)).pack(
+        CDR_LE_HEADER,
+        sec,
+        nanosec,
+        cdr_string(""),
+        float(r.heading_bias_rad),
+        *_values(r.gps_bias_quad_E_m, 3),
+        *_values(r.gps_bias_ship_E_m, 3),
+        *_values(r.gyro_bias_Q_radps, 3),
+        *_values(r.accel_bias_Q_mps2, 3),
     )
-    return [(topic or ROLE_TOPICS["bias_truth"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    return [(topic or ROLE_TOPICS["bias_truth"], msgtype, stamp, stamp, data)]
 
 
 def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
@@ -420,27 +437,31 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
     """
     stamp = _check_stamp(r.stamp_ns, "NavEstimate")
     msgtype = "shipnav_msgs/msg/NavEstimate"
-    msg = _T[msgtype](
-        header=_header(stamp, FRAME_ENU),
-        quad_position_enu_m=_vector3(r.p_E_Q),
-        quad_velocity_enu_mps=_vector3(r.v_E_Q),
-        yaw_rad=float(r.yaw_rad),
-        ship_position_enu_m=_vector3(r.p_E_S),
-        ship_velocity_enu_mps=_vector3(r.v_E_S),
-        pad_position_bfi_m=_vector3(r.p_Qp_M),
-        pad_velocity_bfi_mps=_vector3(r.v_Qp_M),
-        pad_rotation_bfi=_flat(r.R_Qp_M, 9),
-        relative_valid=bool(r.relative_valid),
-        inertial_valid=bool(r.inertial_valid),
-        heading_bias_rad=float(r.heading_bias_rad),
-        heading_bias_var_rad2=float(r.heading_bias_var_rad2),
-        gps_bias_quad_enu_m=_vector3(r.gps_bias_quad_E_m),
-        gps_bias_ship_enu_m=_vector3(r.gps_bias_ship_E_m),
-        cov_quad=_flat(r.cov_quad, 36),
-        cov_ship=_flat(r.cov_ship, 36),
-        cov_relative=_flat(r.cov_relative, 36),
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, (FRAME_ENU,)).pack(
+        CDR_LE_HEADER,
+        sec,
+        nanosec,
+        cdr_string(FRAME_ENU),
+        *_values(r.p_E_Q, 3),
+        *_values(r.v_E_Q, 3),
+        float(r.yaw_rad),
+        *_values(r.p_E_S, 3),
+        *_values(r.v_E_S, 3),
+        *_values(r.p_Qp_M, 3),
+        *_values(r.v_Qp_M, 3),
+        *_values(r.R_Qp_M, 9),
+        bool(r.relative_valid),
+        bool(r.inertial_valid),
+        float(r.heading_bias_rad),
+        float(r.heading_bias_var_rad2),
+        *_values(r.gps_bias_quad_E_m, 3),
+        *_values(r.gps_bias_ship_E_m, 3),
+        *_values(r.cov_quad, 36),
+        *_values(r.cov_ship, 36),
+        *_values(r.cov_relative, 36),
     )
-    out: list[Encoded] = [(topic or ROLE_TOPICS["estimate"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    out: list[Encoded] = [(topic or ROLE_TOPICS["estimate"], msgtype, stamp, stamp, data)]
     R_E_Qp = rot_z(float(r.yaw_rad))
     cov_quad = np.asarray(r.cov_quad, dtype=float).reshape(6, 6)
     quad = _odometry(
@@ -452,7 +473,8 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
         pose_cov=cov_quad[:3, :3],
         twist_cov=R_E_Qp.T @ cov_quad[3:, 3:] @ R_E_Qp,
     )
-    R_E_M = R_E_Qp @ np.asarray(r.R_Qp_M, dtype=float).reshape(3, 3)
+    R_Qp_M = np.asarray(r.R_Qp_M, dtype=float).reshape(3, 3)
+    R_E_M = R_E_Qp @ R_Qp_M
     cov_ship = np.asarray(r.cov_ship, dtype=float).reshape(6, 6)
     ship = _odometry(
         stamp,
@@ -463,34 +485,38 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
         pose_cov=cov_ship[:3, :3],
         twist_cov=R_E_M.T @ cov_ship[3:, 3:] @ R_E_M,
     )
-    odom = "nav_msgs/msg/Odometry"
-    out.append(("/estimate/quad", odom, stamp, stamp, _serialize(quad, odom)))
-    out.append(("/estimate/ship", odom, stamp, stamp, _serialize(ship, odom)))
+    out.append(("/estimate/quad", _ODOM, stamp, stamp, quad))
+    out.append(("/estimate/ship", _ODOM, stamp, stamp, ship))
     if r.relative_valid:
         rel_type = "geometry_msgs/msg/PoseWithCovarianceStamped"
         cov_rel = np.asarray(r.cov_relative, dtype=float).reshape(6, 6)
-        rel = _T[rel_type](
-            header=_header(stamp, FRAME_BFI),
-            pose=_T["geometry_msgs/msg/PoseWithCovariance"](
-                pose=_pose(Transform(np.asarray(r.R_Qp_M, dtype=float).reshape(3, 3), np.asarray(r.p_Qp_M, dtype=float))),
-                covariance=_cov6(cov_rel[:3, :3]),
-            ),
+        rel = cdr_struct(rel_type, (FRAME_BFI,)).pack(
+            CDR_LE_HEADER,
+            sec,
+            nanosec,
+            cdr_string(FRAME_BFI),
+            *_pose_values(Transform(R_Qp_M, np.asarray(r.p_Qp_M, dtype=float))),
+            *_cov6_values(cov_rel[:3, :3]),
         )
-        out.append(("/estimate/relative", rel_type, stamp, stamp, _serialize(rel, rel_type)))
+        out.append(("/estimate/relative", rel_type, stamp, stamp, rel))
     return out
 
 
 def _enc_attitude_cmd(r: AttitudeCommand, topic: str | None) -> list[Encoded]:
     stamp = _check_stamp(r.stamp_ns, "AttitudeCommand")
     msgtype = "shipnav_msgs/msg/AttitudeCommand"
-    msg = _T[msgtype](
-        header=_header(stamp, FRAME_BASE),
-        roll_rad=float(r.roll_rad),
-        pitch_rad=float(r.pitch_rad),
-        yaw_rate_radps=float(r.yaw_rate_radps),
-        thrust_n=float(r.thrust_N),
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, (FRAME_BASE,)).pack(
+        CDR_LE_HEADER,
+        sec,
+        nanosec,
+        cdr_string(FRAME_BASE),
+        float(r.roll_rad),
+        float(r.pitch_rad),
+        float(r.yaw_rate_radps),
+        float(r.thrust_N),
     )
-    return [(topic or ROLE_TOPICS["attitude_cmd"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+    return [(topic or ROLE_TOPICS["attitude_cmd"], msgtype, stamp, stamp, data)]
 
 
 def _enc_phase(r: MissionPhase, topic: str | None) -> list[Encoded]:
@@ -546,8 +572,7 @@ def encode_record(record: Record, topic: str | None = None) -> list[Encoded]:
 def encode_static_tf(stamp_ns: int, T_Q_C: Transform) -> Encoded:
     """``/tf_static``: the camera mounting ``base_link -> camera``."""
     stamp = _check_stamp(stamp_ns, "static tf")
-    msg = _tf_message(stamp, FRAME_BASE, FRAME_CAMERA, T_Q_C)
-    return ("/tf_static", "tf2_msgs/msg/TFMessage", stamp, stamp, _serialize(msg, "tf2_msgs/msg/TFMessage"))
+    return ("/tf_static", _TF, stamp, stamp, _tf_message(stamp, FRAME_BASE, FRAME_CAMERA, T_Q_C))
 
 
 # ----------------------------------------------------------------------------- messages -> record
