@@ -1,0 +1,87 @@
+"""Issue-4 figures over seeds: landing rate, touchdown error, stage-C RMS, ablations.
+
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --workers 2
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set imu.heading_bias_deg=30 --set "gps.initial_bias_E_m=(5.0,0.0,0.0)"
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set control.relative_feedback_frame='inertial'
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set control.integrator_seeding=False
+
+Each run is one closed-loop mission (shipnav.sim.runner.run_mission); the table printed at
+the end is what the issue notes quote. ``--set KEY=PYTHON_LITERAL`` overrides a scenario
+field by its dotted path (checked by the config's ranges).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import math
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from shipnav.io.scenario import load_scenario
+from shipnav.sim.runner import run_mission
+
+
+def override(obj, key: str, value):
+    head, _, rest = key.partition(".")
+    if rest:
+        return dataclasses.replace(obj, **{head: override(getattr(obj, head), rest, value)})
+    return dataclasses.replace(obj, **{head: value})
+
+
+def one(job: tuple[str, str, int, list[tuple[str, object]]]) -> dict:
+    scenario_name, estimator, seed, sets = job
+    scn = load_scenario(scenario_name)
+    for key, value in sets:
+        scn = override(scn, key, value)
+    return run_mission(scn, estimator=estimator, seed=seed).summary()
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return c - h, c + h
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--estimator", default="ekf")
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[], help="KEY=PYTHON_LITERAL scenario override")
+    args = ap.parse_args()
+    sets = [(s.split("=", 1)[0], ast.literal_eval(s.split("=", 1)[1])) for s in args.set]
+    jobs = [(args.scenario, args.estimator, seed, sets) for seed in range(args.seeds)]
+    with ProcessPoolExecutor(args.workers) as pool:
+        results = list(pool.map(one, jobs))
+    outcomes = [r["outcome"] for r in results]
+    landed = sum(o == "landed" for o in outcomes)
+    lo, hi = wilson(landed, len(results))
+    err = np.array([r["touchdown"]["horizontal_error_m"] for r in results if r["landed"]])
+    vz = np.array([r["touchdown"]["vertical_speed_mps"] for r in results if r["landed"]])
+
+    def phase_rms(key: str, phases=("track", "descend")) -> float:
+        vals = [r["rms"][p][key] for r in results for p in phases if p in r["rms"] and r["rms"][p][key] is not None]
+        return float(np.sqrt(np.mean(np.square(vals)))) if vals else math.nan
+
+    print(f"scenario {args.scenario}, estimator {args.estimator}, {len(results)} seeds, overrides {sets or 'none'}")
+    print(f"  landed {landed}/{len(results)} = {landed / len(results):.0%} (Wilson 95% {lo:.0%}-{hi:.0%})")
+    print("  outcomes: " + ", ".join(f"{o} {outcomes.count(o)}" for o in sorted(set(outcomes))))
+    if len(err):
+        print(f"  touchdown horizontal error: median {np.median(err):.3f} m, p95 {np.percentile(err, 95):.3f} m; "
+              f"vertical speed median {np.median(vz):.2f} m/s")  # fmt: skip
+    print(f"  stage-C RMS: relative estimate {phase_rms('relative_estimate_m'):.3f} m, GPS-only relative "
+          f"{phase_rms('relative_gps_m'):.3f} m, tracking {phase_rms('tracking_m'):.3f} m")  # fmt: skip
+    print(f"  mean wall time per mission {np.mean([r['wall_time_s'] for r in results]):.2f} s "
+          f"({np.mean([r['sim_time_s'] / r['wall_time_s'] for r in results]):.0f}x real time)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
