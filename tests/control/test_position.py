@@ -65,10 +65,18 @@ def test_pid_seed_and_clamp():
     np.testing.assert_allclose(out, [1.0 + 0.35, 0.2 - 1.0])
 
 
-def test_paper_gains_are_the_defaults():
+def _damping(kp, ki, kd):
+    """Smallest damping ratio of the poles of s^3 + kd s^2 + kp s + ki (double integrator under PID)."""
+    roots = np.roots([1.0, kd, kp, ki])
+    return min(-r.real / abs(r) for r in roots)
+
+
+def test_paper_gains_and_why_two_sets_are_retuned():
     c = ControlConfig()
     assert c.rendezvous_at_gains == (0.04, 0.3)
     assert c.rendezvous_ct_gains == (0.2, 0.04, 0.4)
-    assert c.inertial_gains == (0.2, 0.15, 0.85)
-    assert c.relative_gains == (0.6, 0.3, 0.85)
     assert (c.inertial_rate_hz, c.relative_rate_hz) == (10.0, 20.0)
+    # The paper's stage-B and stage-C gains, applied as accelerations, leave a nearly undamped
+    # loop on a double integrator; the defaults keep K_p and raise the damping.
+    assert _damping(0.2, 0.15, 0.85) < 0.05 and _damping(0.6, 0.3, 0.85) < 0.2
+    assert _damping(*c.inertial_gains) > 0.3 and _damping(*c.relative_gains) > 0.4

@@ -13,7 +13,6 @@ def test_paper_scenario_holds_the_papers_numbers():
     assert s.tag.position_noise_std_m == 0.03
     assert s.imu.heading_bias_deg == 20.0
     assert s.mission.acquisition_altitude_m == 10.0
-    assert s.control.relative_gains == (0.6, 0.3, 0.85)
     assert s.gps.rate_hz == 10.0 and s.ship_gps.rate_hz == 10.0
 
 

@@ -35,7 +35,7 @@ def test_growth_from_zero_is_independent_of_the_step(dt: float) -> None:
 
 def test_sensors_use_their_configured_bias_models() -> None:
     gps = GpsSensor(GpsConfig(), GpsSource.QUAD, Datum(44.0, -63.0), np.random.default_rng(0))
-    np.testing.assert_allclose(gps.bias.sigma, [3.5, 3.5, 4.0])
+    np.testing.assert_allclose(gps.bias.sigma, [3.5, 3.5, 1.0])
     assert gps.bias.tau_s == 300.0
     # the paper's "wander to about 5 m": RMS horizontal radius of the stationary bias
     assert math.hypot(gps.bias.sigma[0], gps.bias.sigma[1]) == pytest.approx(5.0, rel=0.02)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from shipnav.config import CameraConfig, GpsConfig, ImuConfig, TagConfig
+from shipnav.config import CameraConfig, GpsConfig, ImuConfig, PadTagConfig, TagConfig
 from shipnav.frames import Datum, R_from_euler_zyx, Transform, euler_zyx_from_R, geodetic_to_enu
 from shipnav.models.camera import Camera
 from shipnav.models.quadrotor import GRAVITY_MPS2
@@ -81,7 +81,13 @@ CAM = Camera.from_config(CameraConfig())
 R_FACING = np.diag([1.0, -1.0, -1.0])  # tag normal towards the camera, axes x = x_C, y = -y_C
 
 
+# The layout these tests reason about (a 0.8 m tag at the pad centre, a 0.15 m one 0.55 m forward),
+# pinned so that changing the default pad does not change what they check.
+TEST_PAD = (PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.0)), PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, 0.55)))
+
+
 def _sensor(**kw: object) -> TagSensor:
+    kw.setdefault("pad", TEST_PAD)
     return TagSensor(TagConfig(**kw), CAM, np.random.default_rng(0))  # type: ignore[arg-type]
 
 

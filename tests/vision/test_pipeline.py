@@ -9,7 +9,9 @@ from shipnav.frames import Transform
 from shipnav.io.images import decode_image, encode_image
 from shipnav.vision.pipeline import VisionPipeline, redetect
 
-SCENARIO = Scenario()
+# the layout these tests reason about, pinned (a 0.8 m tag at the centre, 0.15 m one 0.55 m forward)
+TEST_PAD = (PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.0)), PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, 0.55)))
+SCENARIO = dataclasses.replace(Scenario(), tag=dataclasses.replace(TagConfig(), pad=TEST_PAD))
 T_E_M = Transform.from_euler_zyx(0.04, -0.03, 1.1, np.array([30.0, -12.0, 5.0]))
 T_M_C = Transform(np.diag([1.0, -1.0, -1.0]), np.array([0.1, 0.3, 2.0]))  # 2 m above the pad, looking down
 T_E_C = T_E_M @ T_M_C
@@ -54,7 +56,7 @@ def test_redetect_on_a_logged_png_matches_the_live_detections():
 
 
 def test_36h11_pad():
-    sc = dataclasses.replace(SCENARIO, tag=TagConfig(family="tag36h11"))
+    sc = dataclasses.replace(SCENARIO, tag=TagConfig(family="tag36h11", pad=TEST_PAD))
     _, dets = VisionPipeline(sc, seed=2).process(0, T_E_C, T_E_M, np.zeros(3), g_C=G_C)
     assert {d.tag_id for d in dets.detections} == {0, 1}
     assert all(d.family == "tag36h11" for d in dets.detections)

@@ -122,12 +122,13 @@ def make_run(
             t = i * dt_c
             if any(a <= t < b for a, b in tag_dropouts_s):
                 continue
-            T_C_M = T_Q_C.inverse() @ _quad(t).inverse() @ _ship(t)
+            tag = tag_cfg.pad[0]  # the tag's own frame: the pad's axes, origin at its offset
+            T_C_M = T_Q_C.inverse() @ _quad(t).inverse() @ _ship(t) @ Transform(np.eye(3), np.array([*tag.offset_M_m, 0.0]))
             dR = R_from_euler_zyx(*np.radians(r_tag.normal(0, tag_cfg.attitude_noise_std_deg, 3)))
             T_C_M = Transform(T_C_M.R @ dR, T_C_M.p + r_tag.normal(0, tag_cfg.position_noise_std_m, 3))
             if r_false.uniform() < false_tag_prob:
                 T_C_M = Transform(R_from_euler_zyx(*r_false.uniform(-0.5, 0.5, 3)), r_false.uniform([-3, -3, 3], [3, 3, 12]))
-            det = TagDetection(family=tag_cfg.family, tag_id=0, corners_px=np.zeros((4, 2)), T_C_M=T_C_M)
+            det = TagDetection(family=tag_cfg.family, tag_id=tag.tag_id, corners_px=np.zeros((4, 2)), T_C_M=T_C_M)
             arrival = round((t + tag_latency_s) * NS)
             records.append((arrival, 2, TagDetections(round(t * NS), arrival, (det,))))
 
