@@ -5,7 +5,8 @@ second, the mean CPU-bound time of one mission, and the projected wall time of a
 1000-mission sweep; then the 2-vs-1 speed-up. Targets (issue 7): 1000 ``ekf`` missions
 in <= 10 min on a 2-core machine, and >= 1.8x from 2 workers.
 
-The machine may be shared: the load average before and after each sweep is printed
+The machine may be shared: the load average before and after each sweep, and the CPU
+share the workers actually got (their CPU seconds / (workers x wall)), are printed
 beside the figures so a reader can judge them.
 
     python analysis/sweep_throughput.py                 # 8 paper missions, ekf
@@ -43,6 +44,7 @@ def main() -> None:
             load1 = os.getloadavg()[0]
             records = read_results(Path(tmp) / "results.jsonl")
         per_run = [r["wall_time_s"] for r in records]
+        cpu = sum(r["cpu_time_s"] for r in records)
         outcomes: dict[str, int] = {}
         for r in records:
             outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
@@ -52,7 +54,8 @@ def main() -> None:
         print(
             f"workers {workers}: {result.wall_time_s:6.1f} s wall, {rate:.3f} missions/s, mission {statistics.mean(per_run):.2f} s "
             f"(median {statistics.median(per_run):.2f}, {sim:.0f} s simulated), errors {result.n_errors}, outcomes {outcomes}; "
-            f"1000 missions -> {1000 / rate / 60:.1f} min; load {load0:.2f} -> {load1:.2f}"
+            f"1000 missions -> {1000 / rate / 60:.1f} min; CPU {cpu / len(records):.2f} s/mission, "
+            f"CPU share of the workers {cpu / (workers * result.wall_time_s):.0%}; load {load0:.2f} -> {load1:.2f}"
         )
     if 1 in rates and 2 in rates:
         print(f"speed-up 2 vs 1 workers: {rates[2] / rates[1]:.2f}x (target >= 1.8x)")

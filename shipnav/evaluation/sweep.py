@@ -438,12 +438,13 @@ def _error_record(task: RunTask, message: str, wall_time_s: float) -> dict[str, 
 def run_task(task: RunTask) -> dict[str, Any]:
     """Fly one mission and return its results line: identity, ``status`` and the summary JSON.
 
+    ``cpu_time_s`` (this process's CPU time during the run) is added to the summary.
     Any exception of the run becomes ``status = "error"`` with ``"Type: message"``
     (KeyboardInterrupt and SystemExit pass through: they stop the sweep, not the run).
     """
     from shipnav.sim.runner import run_mission
 
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     try:
         if task.log_path is None:
             result = run_mission(task.scenario, estimator=task.estimator, seed=task.seed)
@@ -458,7 +459,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
         summary = result.summary()
     except Exception as exc:
         return _error_record(task, f"{type(exc).__name__}: {exc}".splitlines()[0], time.perf_counter() - wall0)
-    return {**_identity(task), "status": "ok", "error": None, **summary}
+    # cpu_time_s beside the runner's wall_time_s: on a shared machine their ratio shows how much CPU the run got.
+    return {**_identity(task), "status": "ok", "error": None, **summary, "cpu_time_s": time.process_time() - cpu0}
 
 
 # ---------------------------------------------------------------- results file
