@@ -210,8 +210,13 @@ def _cov6_values(pos: np.ndarray) -> list[float]:
     return [a, b, c, 0.0, 0.0, 0.0, d, e, f, 0.0, 0.0, 0.0, g, h, i, 0.0, 0.0, 0.0, *_ZERO18]
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _values(a: Any, n: int) -> list[float]:
     """An array's ``n`` entries, row-major, as Python floats."""
+    if type(a) is np.ndarray and a.dtype is _F64 and a.size == n:  # what records hold: skip the conversion
+        return a.ravel().tolist()
     return np.asarray(a, dtype=float).reshape(n).tolist()
 
 
