@@ -14,39 +14,23 @@ from __future__ import annotations
 
 import argparse
 import ast
-import dataclasses
 import math
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from shipnav.evaluation.metrics import wilson_interval
+from shipnav.evaluation.sweep import apply_override
 from shipnav.io.scenario import load_scenario
 from shipnav.sim.runner import run_mission
-
-
-def override(obj, key: str, value):
-    head, _, rest = key.partition(".")
-    if rest:
-        return dataclasses.replace(obj, **{head: override(getattr(obj, head), rest, value)})
-    return dataclasses.replace(obj, **{head: value})
 
 
 def one(job: tuple[str, str, int, list[tuple[str, object]]]) -> dict:
     scenario_name, estimator, seed, sets = job
     scn = load_scenario(scenario_name)
     for key, value in sets:
-        scn = override(scn, key, value)
+        scn = apply_override(scn, key, value)
     return run_mission(scn, estimator=estimator, seed=seed).summary()
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return c - h, c + h
 
 
 def main() -> None:
@@ -63,7 +47,7 @@ def main() -> None:
         results = list(pool.map(one, jobs))
     outcomes = [r["outcome"] for r in results]
     landed = sum(o == "landed" for o in outcomes)
-    lo, hi = wilson(landed, len(results))
+    lo, hi = wilson_interval(landed, len(results))
     err = np.array([r["touchdown"]["horizontal_error_m"] for r in results if r["landed"]])
     vz = np.array([r["touchdown"]["vertical_speed_mps"] for r in results if r["landed"]])
 
