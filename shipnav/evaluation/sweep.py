@@ -45,7 +45,6 @@ import re
 import signal
 import time
 import tomllib
-import types
 import typing
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -56,6 +55,7 @@ from typing import Any
 from shipnav.config import Scenario, Section
 from shipnav.errors import ConfigError, LogError, ShipnavError, UsageError
 from shipnav.evaluation.metrics import aggregate_phase_rms, percentiles, wilson_interval
+from shipnav.io.scenario import coerce_value, dump_scenario, load_scenario
 
 __all__ = [
     "GridAxis",
@@ -194,40 +194,6 @@ def parse_grid_axis(text: str) -> GridAxis:
 # ---------------------------------------------------------------- scenario overrides
 
 
-def _coerce(tp: Any, value: Any, where: str) -> Any:
-    """``value`` (parsed TOML) as the config field type ``tp``; mirrors the TOML loader's rules."""
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        options = [a for a in typing.get_args(tp) if a is not type(None)]
-        return _coerce(options[0], value, where)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where} must be an array; got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(args[0], v, where) for v in value)
-        if len(value) != len(args):
-            raise ConfigError(f"{where} must have {len(args)} elements; got {list(value)!r}")
-        return tuple(_coerce(a, v, where) for a, v in zip(args, value, strict=True))
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where} must be a number; got {value!r}")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where} must be an integer; got {value!r}")
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where} must be true or false; got {value!r}")
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where} must be a string; got {value!r}")
-        return value
-    raise ConfigError(f"{where} cannot be set from the command line (type {tp!r})")
-
-
 def apply_override(scenario: Scenario, key: str, value: Any) -> Scenario:
     """``scenario`` with the dotted ``key`` (optionally ``key[i]`` for one vector element) set to ``value``.
 
@@ -258,14 +224,14 @@ def apply_override(scenario: Scenario, key: str, value: Any) -> Scenario:
                 raise ConfigError(f"{key}: is a table, not a value")
             tp = typing.get_type_hints(type(section))[name]
             if index is None:
-                new = _coerce(tp, value, key)
+                new = coerce_value(tp, value, key)
             else:
                 if not isinstance(current, tuple) or typing.get_origin(tp) is not tuple:
                     raise ConfigError(f"{key}: {m.group('path')} is not a vector; drop the [{index}]")
                 if index >= len(current):
                     raise ConfigError(f"{key}: index {index} out of range; {m.group('path')} has {len(current)} elements")
                 element_tp = typing.get_args(tp)[min(index, len(typing.get_args(tp)) - 1)]
-                new = (*current[:index], _coerce(element_tp, value, key), *current[index + 1 :])
+                new = (*current[:index], coerce_value(element_tp, value, key), *current[index + 1 :])
         try:
             return dataclasses.replace(section, **{name: new})  # type: ignore[type-var]
         except ConfigError as exc:
@@ -339,7 +305,6 @@ class SweepPlan:
 
 
 def _scenario_sha(scenario: Scenario) -> str:
-    from shipnav.io.scenario import dump_scenario
 
     return hashlib.sha256(dump_scenario(scenario).encode()).hexdigest()[:16]
 
@@ -355,7 +320,6 @@ def plan_sweep(spec: SweepSpec, out_dir: str | os.PathLike[str] | None = None) -
     :class:`ConfigError` (naming the key and value) for a grid or ``--set`` value a
     scenario refuses.
     """
-    from shipnav.io.scenario import load_scenario
 
     if not spec.scenarios:
         raise UsageError("--scenario: no scenario given")
@@ -450,7 +414,6 @@ def run_task(task: RunTask) -> dict[str, Any]:
             result = run_mission(task.scenario, estimator=task.estimator, seed=task.seed)
         else:
             from shipnav.io.mcap_log import LogWriter
-            from shipnav.io.scenario import dump_scenario
 
             Path(task.log_path).parent.mkdir(parents=True, exist_ok=True)
             meta = {"mode": "sweep", "run_id": task.run_id, "seed": str(task.seed), "estimator": task.estimator}

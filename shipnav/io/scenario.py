@@ -17,7 +17,7 @@ from typing import Any
 from shipnav.config import Scenario, Section
 from shipnav.errors import ConfigError
 
-__all__ = ["SCENARIO_DIR", "dump_scenario", "known_scenarios", "load_scenario", "parse_scenario", "resolve_scenario_path"]
+__all__ = ["SCENARIO_DIR", "coerce_value", "dump_scenario", "known_scenarios", "load_scenario", "parse_scenario", "resolve_scenario_path"]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "datasets" / "scenarios"
 
@@ -85,22 +85,33 @@ def _is_section(tp: Any) -> bool:
 
 
 def _convert(tp: Any, value: Any, source: str, table: str, key: str, sub: str) -> Any:
-    where = f"{_where(source, table)} {key}"
-    origin = typing.get_origin(tp)
     if _is_section(tp):
         return _build(tp, value, source, sub)
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) is tuple and len(args) == 2 and args[1] is Ellipsis and _is_section(args[0]):
+        if not isinstance(value, list):
+            raise ConfigError(f"{_where(source, table)} {key} must be an array of tables; got {value!r}")
+        return tuple(_build(args[0], v, source, f"{sub}[{i}]") for i, v in enumerate(value))
+    return coerce_value(tp, value, f"{_where(source, table)} {key}")
+
+
+def coerce_value(tp: Any, value: Any, where: str) -> Any:
+    """A parsed TOML value as the config field type ``tp`` (numbers, bools, strings, fixed or
+    variable-length tuples, optionals); errors start with ``where``. Shared by the loader and
+    by command-line overrides (``shipnav sweep --set/--grid``)."""
+    origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         options = [a for a in typing.get_args(tp) if a is not type(None)]
-        return _convert(options[0], value, source, table, key, sub)
+        return coerce_value(options[0], value, where)
     if origin is tuple:
         args = typing.get_args(tp)
-        if not isinstance(value, list):
+        if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{where} must be an array; got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, source, table, key, f"{sub}[{i}]") for i, v in enumerate(value))
+            return tuple(coerce_value(args[0], v, where) for v in value)
         if len(value) != len(args):
-            raise ConfigError(f"{where} must have {len(args)} elements; got {value!r}")
-        return tuple(_convert(a, v, source, table, key, sub) for a, v in zip(args, value, strict=True))
+            raise ConfigError(f"{where} must have {len(args)} elements; got {list(value)!r}")
+        return tuple(coerce_value(a, v, where) for a, v in zip(args, value, strict=True))
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where} must be a number; got {value!r}")
@@ -117,7 +128,7 @@ def _convert(tp: Any, value: Any, source: str, table: str, key: str, sub: str) -
         if not isinstance(value, str):
             raise ConfigError(f"{where} must be a string; got {value!r}")
         return value
-    raise TypeError(f"config field type {tp!r} is not supported by the TOML loader")  # a programming error
+    raise ConfigError(f"{where} cannot be set from a value (type {tp!r})")
 
 
 def dump_scenario(scenario: Scenario) -> str:
