@@ -191,7 +191,40 @@ def _fix_cov(cov_enu_m2: np.ndarray, default_var: np.ndarray) -> np.ndarray:
     return np.diag(default_var)
 
 
-class QuadInertialFilter:
+class _GpsTrackedFilter:
+    """The GPS half shared by the quadrotor and ship filters: fixes (with re-initialisation
+    after repeated rejections, late fixes carried forward) and optional velocities. The
+    prediction input is ``a_E`` held since the last update, with ``_extra`` process noise."""
+
+    kf: KinematicFilter
+    a_E: np.ndarray
+    _extra: np.ndarray | None
+    _fix_var: np.ndarray
+    _vel_var: float
+    _v0_var: float
+    _label: str
+
+    def process_fix(self, stamp_ns: int, p_E: np.ndarray, cov_enu_m2: np.ndarray) -> None:
+        kf = self.kf
+        R = _fix_cov(cov_enu_m2, self._fix_var)
+        if not kf.initialised or kf.locked_out:
+            if kf.initialised:
+                kf.events.append(EstimatorEvent(stamp_ns, kf.source, "reset", "re-initialised on the GPS fix after repeated rejections"))
+            kf.initialise(max(stamp_ns, kf.stamp_ns), p_E, R, np.zeros(3), np.eye(3) * self._v0_var)
+            return
+        p_z, R = _late_to_now(kf, stamp_ns, p_E, R)
+        kf.predict(stamp_ns, self.a_E, self._extra)
+        kf.update(stamp_ns, p_z, R, 0, f"{self._label} fix")
+
+    def process_velocity(self, stamp_ns: int, v_E: np.ndarray, cov: np.ndarray) -> None:
+        kf = self.kf
+        if not kf.initialised:
+            return
+        kf.predict(stamp_ns, self.a_E, self._extra)
+        kf.update(stamp_ns, np.asarray(v_E, float), _fix_cov(cov, np.full(3, self._vel_var)), 3, f"{self._label} velocity")
+
+
+class QuadInertialFilter(_GpsTrackedFilter):
     """Quadrotor position and velocity in E from the IMU (prediction) and GPS (updates).
 
     Prediction input: ``a_E = R_E_Q_reported f_Q - g z_E`` per IMU sample, held (zero-order)
@@ -206,6 +239,7 @@ class QuadInertialFilter:
         self._v0_var = cfg.initial_velocity_std_mps**2
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
         self._vel_var = gps.velocity_noise_std_mps**2
+        self._label = "gps"
         self.a_E = np.zeros(3)
         self._extra = np.zeros(3)
         self._have_imu = False
@@ -221,27 +255,8 @@ class QuadInertialFilter:
         self._extra[0] = self._extra[1] = allowance
         self._have_imu = True
 
-    def process_fix(self, stamp_ns: int, p_E: np.ndarray, cov_enu_m2: np.ndarray) -> None:
-        kf = self.kf
-        R = _fix_cov(cov_enu_m2, self._fix_var)
-        if not kf.initialised or kf.locked_out:
-            if kf.initialised:
-                kf.events.append(EstimatorEvent(stamp_ns, kf.source, "reset", "re-initialised on the GPS fix after repeated rejections"))
-            kf.initialise(max(stamp_ns, kf.stamp_ns), p_E, R, np.zeros(3), np.eye(3) * self._v0_var)
-            return
-        p_z, R = _late_to_now(kf, stamp_ns, p_E, R)
-        kf.predict(stamp_ns, self.a_E, self._extra)
-        kf.update(stamp_ns, p_z, R, 0, "gps fix")
 
-    def process_velocity(self, stamp_ns: int, v_E: np.ndarray, cov: np.ndarray) -> None:
-        kf = self.kf
-        if not kf.initialised:
-            return
-        kf.predict(stamp_ns, self.a_E, self._extra)
-        kf.update(stamp_ns, np.asarray(v_E, float), _fix_cov(cov, np.full(3, self._vel_var)), 3, "gps velocity")
-
-
-class ShipInertialFilter:
+class ShipInertialFilter(_GpsTrackedFilter):
     """Ship GPS antenna position and velocity in E, constant-velocity model (PAPER.md "Ship model")."""
 
     def __init__(self, cfg: EkfConfig, gps: GpsConfig) -> None:
@@ -250,26 +265,9 @@ class ShipInertialFilter:
         self.kf = KinematicFilter("ekf.ship", np.array([q, q, q]), drift, bias_var, cfg.gate_probability, cfg.max_consecutive_rejects)
         self._v0_var = cfg.initial_velocity_std_mps**2
         self._vel_var = gps.velocity_noise_std_mps**2
+        self._label = "ship gps"
         self.a_E = np.zeros(3)
-
-    def process_fix(self, stamp_ns: int, p_E: np.ndarray, cov_enu_m2: np.ndarray) -> None:
-        kf = self.kf
-        R = _fix_cov(cov_enu_m2, self._fix_var)
-        if not kf.initialised or kf.locked_out:
-            if kf.initialised:
-                kf.events.append(EstimatorEvent(stamp_ns, kf.source, "reset", "re-initialised on the GPS fix after repeated rejections"))
-            kf.initialise(max(stamp_ns, kf.stamp_ns), p_E, R, np.zeros(3), np.eye(3) * self._v0_var)
-            return
-        p_z, R = _late_to_now(kf, stamp_ns, p_E, R)
-        kf.predict(stamp_ns, self.a_E)
-        kf.update(stamp_ns, p_z, R, 0, "ship gps fix")
-
-    def process_velocity(self, stamp_ns: int, v_E: np.ndarray, cov: np.ndarray) -> None:
-        kf = self.kf
-        if not kf.initialised:
-            return
-        kf.predict(stamp_ns, self.a_E)
-        kf.update(stamp_ns, np.asarray(v_E, float), _fix_cov(cov, np.full(3, self._vel_var)), 3, "ship gps velocity")
+        self._extra = None
 
 
 def _late_to_now(kf: KinematicFilter, stamp_ns: int, p_E: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
