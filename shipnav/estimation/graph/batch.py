@@ -22,7 +22,7 @@ from gtsam.symbol_shorthand import X
 
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
-from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _state_from_values
+from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _state_from_values, insert_state
 from shipnav.records import EstimatorEvent, NavEstimate, Record
 
 __all__ = ["FgoBatchEstimator", "create_fgo_batch", "gauss_newton"]
@@ -84,7 +84,7 @@ class FgoBatchEstimator:
         values = gtsam.Values(b.all_values)  # initial guesses, then the causal pass's latest estimates
         for st in b.history.values():
             if values.exists(X(st.k)):
-                _update_state(values, st)
+                insert_state(values, st, update=True)
         try:
             solved, self.final_error = gauss_newton(b.all_factors, values, self.scenario.estimator.fgo.batch_iterations)
         except RuntimeError as exc:
@@ -123,20 +123,6 @@ class FgoBatchEstimator:
     def drain_events(self) -> list[EstimatorEvent]:
         events, self.builder.events = self.builder.events, []
         return events
-
-
-def _update_state(values: gtsam.Values, st: KeyframeState) -> None:
-    from gtsam.symbol_shorthand import B, G, H, S, V, W, Y
-
-    k = st.k
-    values.update(X(k), st.T_E_Q)
-    values.update(V(k), np.asarray(st.v_E_Q, dtype=float))
-    values.update(B(k), st.imu_bias)
-    values.update(S(k), st.T_E_M)
-    values.update(W(k), np.asarray(st.twist_M, dtype=float))
-    values.update(G(k), np.asarray(st.gps_bias_quad, dtype=float))
-    values.update(H(k), np.asarray(st.gps_bias_ship, dtype=float))
-    values.update(Y(k), float(st.heading_bias))
 
 
 @register_estimator("fgo-batch")

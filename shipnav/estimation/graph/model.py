@@ -164,16 +164,18 @@ def _state_from_values(values: gtsam.Values, k: int, stamp_ns: int) -> KeyframeS
     )
 
 
-def insert_state(values: gtsam.Values, st: KeyframeState) -> None:
+def insert_state(values: gtsam.Values, st: KeyframeState, *, update: bool = False) -> None:
+    """Put a keyframe's variables into ``values`` (``update=True``: overwrite existing ones)."""
+    put = values.update if update else values.insert
     k = st.k
-    values.insert(X(k), st.T_E_Q)
-    values.insert(V(k), np.asarray(st.v_E_Q, dtype=float))
-    values.insert(B(k), st.imu_bias)
-    values.insert(S(k), st.T_E_M)
-    values.insert(W(k), np.asarray(st.twist_M, dtype=float))
-    values.insert(G(k), np.asarray(st.gps_bias_quad, dtype=float))
-    values.insert(H(k), np.asarray(st.gps_bias_ship, dtype=float))
-    values.insert(Y(k), float(st.heading_bias))
+    put(X(k), st.T_E_Q)
+    put(V(k), np.asarray(st.v_E_Q, dtype=float))
+    put(B(k), st.imu_bias)
+    put(S(k), st.T_E_M)
+    put(W(k), np.asarray(st.twist_M, dtype=float))
+    put(G(k), np.asarray(st.gps_bias_quad, dtype=float))
+    put(H(k), np.asarray(st.gps_bias_ship, dtype=float))
+    put(Y(k), float(st.heading_bias))
 
 
 def keys_of(k: int) -> list[int]:
