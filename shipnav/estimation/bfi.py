@@ -55,7 +55,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from shipnav.config import EkfConfig
+from shipnav.config import EkfConfig, Scenario
 from shipnav.estimation.common import (
     GRAVITY_MPS2,
     AttitudeBuffer,
@@ -71,6 +71,7 @@ from shipnav.estimation.common import (
     yaw_rate_from_gyro,
 )
 from shipnav.frames import Transform
+from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, TagDetection
 
 __all__ = ["BfiRelativeFilter", "VelocityPrior"]
@@ -110,6 +111,19 @@ class BfiRelativeFilter:
     attitude command (``"thrust"`` prediction only) and :meth:`process_detections` for every
     camera frame; ask :meth:`state_at` for the estimate.
     """
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, cfg: EkfConfig | None = None) -> BfiRelativeFilter:
+        """The filter for a scenario's pad, camera mount, vehicle and tag-loss timeout."""
+        return cls(
+            scenario.estimator.ekf if cfg is None else cfg,
+            PadLayout.from_config(scenario.tag),
+            Camera.from_config(scenario.camera).T_Q_C,
+            scenario.quadrotor.mass_kg,
+            scenario.quadrotor.drag_coeff_Q,
+            scenario.mission.tag_loss_timeout_s,
+            scenario.imu.rate_hz,
+        )
 
     def __init__(
         self,

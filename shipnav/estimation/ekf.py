@@ -28,10 +28,8 @@ import numpy as np
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.estimation.bfi import BfiRelativeFilter
-from shipnav.estimation.common import PadLayout
 from shipnav.estimation.inertial import QuadInertialFilter, ShipInertialFilter
 from shipnav.frames import Datum, geodetic_to_enu
-from shipnav.models.camera import Camera
 from shipnav.records import (
     AttitudeCommand,
     EstimatorEvent,
@@ -59,15 +57,7 @@ class EkfEstimator:
         cfg = scenario.estimator.ekf
         self.quad = QuadInertialFilter(cfg, scenario.gps)
         self.ship = ShipInertialFilter(cfg, scenario.ship_gps)
-        self.relative = BfiRelativeFilter(
-            cfg,
-            PadLayout.from_config(scenario.tag),
-            Camera.from_config(scenario.camera).T_Q_C,
-            scenario.quadrotor.mass_kg,
-            scenario.quadrotor.drag_coeff_Q,
-            scenario.mission.tag_loss_timeout_s,
-            scenario.imu.rate_hz,
-        )
+        self.relative = BfiRelativeFilter.from_scenario(scenario, cfg)
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
         self._yaw_reported = 0.0

@@ -10,25 +10,15 @@ from scipy.stats import chi2
 
 from shipnav.config import EkfConfig, MissionConfig, Scenario
 from shipnav.estimation.bfi import BfiRelativeFilter
-from shipnav.estimation.common import PadLayout
 from shipnav.estimation.ekf import EkfEstimator
 from shipnav.frames import Transform
-from shipnav.models.camera import Camera
 from shipnav.records import AttitudeCommand, ImuSample, TagDetections
 
 NS = 1_000_000_000
 
 
 def make_filter(scenario: Scenario, **ekf) -> BfiRelativeFilter:
-    cfg = dataclasses.replace(scenario.estimator.ekf, **ekf)
-    return BfiRelativeFilter(
-        cfg,
-        PadLayout.from_config(scenario.tag),
-        Camera.from_config(scenario.camera).T_Q_C,
-        scenario.quadrotor.mass_kg,
-        scenario.quadrotor.drag_coeff_Q,
-        scenario.mission.tag_loss_timeout_s,
-    )
+    return BfiRelativeFilter.from_scenario(scenario, dataclasses.replace(scenario.estimator.ekf, **ekf))
 
 
 def feed(bfi: BfiRelativeFilter, records, prior=None, stop_ns=None) -> None:
