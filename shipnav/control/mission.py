@@ -86,6 +86,9 @@ class Mission:
         self.held = AttitudeCommand(0, 0.0, 0.0, 0.0, self.mass * 9.81)
         self.abort_target_m = m.acquisition_altitude_m + m.abort_climb_m
         self.started = False
+        self.committed = False  # touchdown timing: the final descent has begun
+        cam = scenario.camera
+        self.tan_half_vfov = (cam.height_px / cam.width_px) * math.tan(math.radians(cam.hfov_deg) / 2)
 
     # -- switching -----------------------------------------------------------------
     def _switch(self, t_ns: int, phase: Phase, est: NavEstimate, detail: str = "") -> MissionPhase:
@@ -106,6 +109,7 @@ class Mission:
             self.inertial.pid.seed(I_E if seeding else np.zeros(2))
         if phase == Phase.DESCEND and old != Phase.DESCEND:
             self.height_d_m = self._height(est)[0]
+            self.committed = False
         if phase == Phase.ACQUIRE and old != Phase.ACQUIRE:
             self.height_d_m = self.cfg_mission.acquisition_altitude_m
         self.phase = phase
@@ -177,6 +181,25 @@ class Mission:
         self.held = self._control(t_ns, est, height, climb, dt)
         return MissionStatus(self.held, change, None)
 
+    def _hold_descent(self, est: NavEstimate, height: float, horizontal_error: float) -> bool:
+        """Whether to hold the height this tick instead of descending.
+
+        Above the final height: hold while the pad is off-centre by more than a fraction of the
+        camera's half footprint at this height (``h tan(vfov/2)``), so the small tag stays in
+        view. At the final height (touchdown timing, the paper's future work): commit to the
+        last, blind part only while the estimated deck climb rate ``v_E_Q.z + v_Qp_M.z`` is at
+        most ``max_deck_rise_mps``; once committed, keep going.
+        """
+        m = self.cfg_mission
+        if height > m.final_descent_height_m:
+            allowed = m.descent_footprint_fraction * height * self.tan_half_vfov
+            return horizontal_error > min(2 * m.descent_threshold_m, max(allowed, 0.05))
+        if self.committed or not m.touchdown_timing:
+            return False
+        deck_climb = float(est.v_E_Q[2] + est.v_Qp_M[2])
+        self.committed = deck_climb <= m.max_deck_rise_mps
+        return not self.committed
+
     def _control(self, t_ns: int, est: NavEstimate, height: float, climb: float, dt: float) -> AttitudeCommand:
         m, psi = self.cfg_mission, est.yaw_rad
         climb_d = 0.0
@@ -211,7 +234,7 @@ class Mission:
                 u = self.relative_inertial.update(e_E, est.v_E_S[:2] - est.v_E_Q[:2], psi, u_f, dt)
             horizontal_error = float(np.hypot(*est.p_Qp_M[:2]))
             if self.phase == Phase.DESCEND:
-                pause = horizontal_error > 2 * m.descent_threshold_m and height > m.final_descent_height_m
+                pause = self._hold_descent(est, height, horizontal_error)
                 if not pause:
                     self.height_d_m -= m.descent_rate_mps * dt
                     climb_d = -m.descent_rate_mps

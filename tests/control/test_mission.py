@@ -105,3 +105,37 @@ def test_descent_lowers_the_height_setpoint_at_the_descent_rate():
     for k in range(1, 21):
         m.update(NS + k * NS // 20, nav(1 + k / 20, rel=(0.05, 0.0, -8.0)))
     assert math.isclose(h0 - m.height_d_m, 20 * m.cfg_mission.descent_rate_mps / 20, rel_tol=1e-6)
+
+
+def _descending(height_m):
+    m = Mission(Scenario())
+    m.phase, m.started = Phase.DESCEND, True
+    m.height_d_m = height_m
+    return m
+
+
+def _nav_deck(t_s, height_m, deck_climb_mps, rel_xy=(0.0, 0.0)):
+    n = nav(t_s, rel=(rel_xy[0], rel_xy[1], -height_m))
+    return dataclasses.replace(n, v_Qp_M=np.array([0.0, 0.0, deck_climb_mps]))  # quad vertical speed 0
+
+
+def test_touchdown_timing_waits_for_the_deck_to_stop_rising_then_commits():
+    m = _descending(0.8)
+    m.update(NS, _nav_deck(1.0, 0.8, +0.5))
+    assert m.height_d_m == 0.8 and not m.committed  # deck rising: hold
+    m.update(NS + NS // 20, _nav_deck(1.05, 0.8, -0.2))
+    assert m.committed and m.height_d_m < 0.8  # deck falling: commit
+    h = m.height_d_m
+    m.update(NS + NS // 10, _nav_deck(1.1, 0.78, +0.6))
+    assert m.height_d_m < h  # once committed, no hold
+
+
+def test_descent_holds_while_the_pad_is_off_centre_for_the_footprint():
+    m = _descending(3.0)
+    half_footprint = 3.0 * m.tan_half_vfov
+    off = 0.9 * m.cfg_mission.descent_footprint_fraction * half_footprint
+    m.update(NS, _nav_deck(1.0, 3.0, 0.0, rel_xy=(off, 0.0)))
+    assert m.height_d_m < 3.0  # inside the allowed offset: descends
+    m2 = _descending(3.0)
+    m2.update(NS, _nav_deck(1.0, 3.0, 0.0, rel_xy=(min(2 * 0.3, 1.5 * off / 0.9), 0.0)))
+    assert m2.height_d_m == 3.0
