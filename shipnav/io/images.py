@@ -22,8 +22,9 @@ import numpy as np
 
 from shipnav.errors import ConfigError, UsageError
 from shipnav.models.camera import Camera
-from shipnav.records import CameraImage, TagDetection
+from shipnav.records import TagDetection
 from shipnav.vision.annotate import draw_detections
+from shipnav.vision.codec import decode_image, encode_image, to_camera_image
 from shipnav.vision.detect import DEFAULT_DETECTOR, DetectorOptions, check_family, get_detector
 from shipnav.vision.pipeline import detect_tags
 
@@ -50,30 +51,6 @@ def read_image(path: str | Path) -> np.ndarray:
     if image is None or image.size == 0:
         raise UsageError(f"{p}: not a readable image (expected PNG, JPEG or another format OpenCV reads)")
     return image
-
-
-def encode_image(image: np.ndarray, fmt: str = "png", jpeg_quality: int = 90) -> bytes:
-    """Encode a gray uint8 image as 'png' or 'jpeg' bytes (sensor_msgs/CompressedImage payload)."""
-    if fmt not in ("png", "jpeg"):
-        raise UsageError(f"image format must be 'png' or 'jpeg'; got {fmt!r}")
-    params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if fmt == "jpeg" else [cv2.IMWRITE_PNG_COMPRESSION, 1]
-    ok, buf = cv2.imencode(".png" if fmt == "png" else ".jpg", np.ascontiguousarray(image), params)
-    if not ok:
-        raise UsageError(f"cannot encode a {image.shape} {image.dtype} image as {fmt}")
-    return buf.tobytes()
-
-
-def decode_image(data: bytes) -> np.ndarray:
-    """Decode CompressedImage bytes (PNG or JPEG) to a gray uint8 image."""
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE) if data else None
-    if image is None:
-        raise UsageError(f"cannot decode a {len(data)}-byte compressed image (expected PNG or JPEG)")
-    return image
-
-
-def to_camera_image(stamp_ns: int, image: np.ndarray, fmt: str = "png", jpeg_quality: int = 90) -> CameraImage:
-    """A :class:`~shipnav.records.CameraImage` record of one frame."""
-    return CameraImage(stamp_ns=stamp_ns, format=fmt, data=encode_image(image, fmt, jpeg_quality))
 
 
 def _numbers(value: Any, n: int | None, where: str) -> np.ndarray:

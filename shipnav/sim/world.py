@@ -12,6 +12,11 @@ call with the wind held (the Dryden filter updates at ``sim.wind_rate_hz``).
 Random streams (one Generator each, spawned from the seed in this order): wind, ship
 waves, disturbances, IMU, quadrotor GPS, ship GPS, tag detector.
 
+Camera: with ``[camera] vision = "rendered"`` each camera tick goes to
+:class:`~shipnav.sim.camera_stream.RenderedCamera` (render, detect, pose, with its own seeded
+streams) instead of the synthetic tag detector, and every ``log_every_n_frames``-th frame
+is also returned as CameraInfo + CameraImage records.
+
 Contact: the feet are four points on a circle of ``quadrotor.foot_radius_m`` about body z,
 ``touchdown.leg_height_m`` below the CG. The first time one reaches the deck plane (z = 0 of
 M) over the hull footprint, a :class:`Contact` is recorded; from then on the vehicle is
@@ -41,6 +46,7 @@ from shipnav.records import (
     NS_PER_S,
     AttitudeCommand,
     GpsSource,
+    ImuSample,
     QuadTruth,
     Record,
     SensorBiasTruth,
@@ -48,6 +54,7 @@ from shipnav.records import (
     TagDetections,
     WindTruth,
 )
+from shipnav.sim.camera_stream import RenderedCamera
 
 __all__ = ["RNG_STREAMS", "Contact", "World"]
 
@@ -156,6 +163,9 @@ class World:
         self.gps_quad = GpsSensor(scenario.gps, GpsSource.QUAD, datum, rng["gps_quad"])
         self.gps_ship = GpsSensor(scenario.ship_gps, GpsSource.SHIP, datum, rng["gps_ship"])
         self.tags = TagSensor(scenario.tag, self.camera, rng["tag"])
+        # [camera] vision = "rendered": the camera stream renders and detects instead of TagSensor (sim/camera_stream.py)
+        self.rendered = RenderedCamera(scenario, seed, self.camera, self.tags.occluded) if scenario.camera.vision == "rendered" else None
+        self._last_imu: ImuSample | None = None
 
         dt_ns = self.dt_ns
         self._streams = {
@@ -367,6 +377,7 @@ class World:
                 else:
                     truth = self.quad_truth()
                     records.append(self.imu.sample(stamp, dt_s, truth.T_E_Q.R, truth.omega_Q_radps, self._docked_accel()))
+                self._last_imu = records[-1]
             elif name == "gps_quad":
                 if self._T_M_Q is None:
                     records.extend(self.gps_quad.sample(stamp, dt_s, self._x[S_P : S_P + 3], self._x[S_V : S_V + 3]))
@@ -377,7 +388,12 @@ class World:
                 ship = self._ship_at(n)
                 records.extend(self.gps_ship.sample(stamp, dt_s, ship.T_E_M.p, ship.v_E_M))
             elif name == "camera":
-                det = self.tags.detect(stamp, self.quad_truth().T_E_Q, self._ship_at(n).T_E_M)
+                if self.rendered is None:
+                    det = self.tags.detect(stamp, self.quad_truth().T_E_Q, self._ship_at(n).T_E_M)
+                else:
+                    quad = self.quad_truth()
+                    det, images = self.rendered.frame(stamp, quad.T_E_Q, quad.omega_Q_radps, self._ship_at(n).T_E_M, self._last_imu)
+                    records.extend(images)
                 self._seq += 1
                 heapq.heappush(self._pending, (det.arrival_ns, self._seq, det))
             elif name == "truth":

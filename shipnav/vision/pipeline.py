@@ -7,6 +7,11 @@ detected tag's ``TagDetection.T_C_M`` is the pose of that tag's own frame (M's a
 at the tag centre, i.e. ``T_C_M @ Transform(I, [offset, 0])`` of the pad pose), the paper's
 ``T_M^C`` measurement (PAPER.md "Sensor models": AprilTag).
 
+Offline, :class:`Redetector` runs the same detect + pose over a log's records (``shipnav
+estimate LOG --redetect``): the IMU's reported attitude gives the gravity direction in C,
+``g_C = R_Q_C^T R_E_Q^T (-e_z)`` (:func:`gravity_C`, only roll and pitch matter, so the
+heading bias does not), exactly as the simulator's rendered camera computes it.
+
 Detections whose id is not in the pad layout are dropped (the paper notes that filtering
 mismatched ids improves the attitude measurements), as are those the detector's
 acceptance rule refuses (:mod:`shipnav.vision.detect`).
@@ -20,14 +25,16 @@ from collections.abc import Mapping
 import numpy as np
 
 from shipnav.config import PadTagConfig, Scenario
+from shipnav.errors import LogError, UsageError
 from shipnav.frames import Transform
 from shipnav.models.camera import Camera
-from shipnav.records import TagDetection, TagDetections
+from shipnav.records import NS_PER_S, CameraImage, CameraInfo, ImuSample, Record, TagDetection, TagDetections
+from shipnav.vision.codec import decode_image
 from shipnav.vision.detect import DEFAULT_DETECTOR, DetectorOptions, TagDetector, get_detector
 from shipnav.vision.pose import estimate_tag_pose
 from shipnav.vision.render import DeckRenderer, RenderOptions
 
-__all__ = ["VisionPipeline", "detect_tags", "pad_sizes", "redetect"]
+__all__ = ["Redetector", "VisionPipeline", "detect_tags", "gravity_C", "pad_sizes", "redetect"]
 
 _VISION_STREAM = 0x7669  # spawn key of the vision streams under the run seed
 
@@ -35,6 +42,11 @@ _VISION_STREAM = 0x7669  # spawn key of the vision streams under the run seed
 def pad_sizes(pad: tuple[PadTagConfig, ...]) -> dict[int, float]:
     """Tag id -> edge length (m) of a pad layout."""
     return {t.tag_id: t.size_m for t in pad}
+
+
+def gravity_C(R_E_Q: np.ndarray, T_Q_C: Transform) -> np.ndarray:
+    """Unit gravity direction in the camera frame, ``g_C = R_Q_C^T R_E_Q^T (-e_z)`` (E is ENU, z up)."""
+    return T_Q_C.R.T @ (np.asarray(R_E_Q, dtype=float).T @ np.array([0.0, 0.0, -1.0]))
 
 
 def detect_tags(
@@ -120,17 +132,76 @@ class VisionPipeline:
         T_E_M: Transform,
         omega_C_radps: np.ndarray,
         g_C: np.ndarray | None = None,
+        tags_visible: bool = True,
     ) -> tuple[np.ndarray, TagDetections]:
         """Render the frame the camera sees (pad pose ``T_E_M``), detect, estimate poses.
 
         Returns the image (uint8 gray, height x width) and the TagDetections
         (``arrival_ns = stamp_ns``; the caller adds latency). ``g_C`` is the IMU's gravity
         direction in C; without it the previous frame's pose resolves the IPPE ambiguity.
+        ``tags_visible=False`` renders the deck with its tags covered (a scenario's occlusion).
         """
         T_C_M = T_E_C.inverse() @ T_E_M
-        image = self.renderer.render(T_C_M, omega_C_radps)
+        image = self.renderer.render(T_C_M, omega_C_radps, tags=tags_visible)
         dets = detect_tags(image, self.camera, self.detector, self.sizes_m, g_C=g_C, R_C_M_prev=self._R_prev)
         for d in dets:
             if d.T_C_M is not None:
                 self._R_prev[d.tag_id] = d.T_C_M.R
         return image, TagDetections(stamp_ns=stamp_ns, arrival_ns=stamp_ns, detections=dets)
+
+
+class Redetector:
+    """Re-detection over a recorded stream: feed it a log's records in log-time order.
+
+    - :class:`~shipnav.records.ImuSample`: keeps ``g_C`` (:func:`gravity_C` of the reported attitude);
+    - :class:`~shipnav.records.CameraInfo`: the intrinsics of the following images (the mounting
+      ``T_Q_C`` stays the scenario's);
+    - :class:`~shipnav.records.CameraImage`: decoded, detected and posed like a live frame; returns its
+      :class:`~shipnav.records.TagDetections`, stamped at exposure and arriving ``tag.latency_s`` later.
+
+    Other records return ``None``. ``source`` names the log in error messages.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        source: str = "<log>",
+        detector: str = DEFAULT_DETECTOR,
+        options: DetectorOptions | None = None,
+    ) -> None:
+        self.source = source
+        self.camera = Camera.from_config(scenario.camera)
+        self.sizes_m = pad_sizes(scenario.tag.pad)
+        self.detector = get_detector(detector, scenario.tag.family, options)
+        self.latency_ns = round(scenario.tag.latency_s * NS_PER_S)
+        self.n_frames = 0
+        self._g_C: np.ndarray | None = None
+        self._R_prev: dict[int, np.ndarray] = {}
+
+    def process(self, record: Record) -> TagDetections | None:
+        if isinstance(record, ImuSample):
+            self._g_C = gravity_C(record.R_E_Q_reported, self.camera.T_Q_C)
+        elif isinstance(record, CameraInfo):
+            self.camera = Camera.from_intrinsics(record.K, record.width, record.height, record.D, self.camera.T_Q_C)
+        elif isinstance(record, CameraImage):
+            return self._frame(record)
+        return None
+
+    def _frame(self, record: CameraImage) -> TagDetections:
+        try:
+            image = decode_image(record.data)
+        except UsageError as exc:
+            raise LogError(f"{self.source}: image at stamp {record.stamp_ns} ns: {exc}") from None
+        h, w = image.shape[:2]
+        if (w, h) != (self.camera.width_px, self.camera.height_px):
+            raise LogError(
+                f"{self.source}: image at stamp {record.stamp_ns} ns is {w}x{h}, "
+                f"but the camera info is for {self.camera.width_px}x{self.camera.height_px}"
+            )
+        dets = detect_tags(image, self.camera, self.detector, self.sizes_m, g_C=self._g_C, R_C_M_prev=self._R_prev)
+        for d in dets:
+            if d.T_C_M is not None:
+                self._R_prev[d.tag_id] = d.T_C_M.R
+        self.n_frames += 1
+        return TagDetections(stamp_ns=record.stamp_ns, arrival_ns=record.stamp_ns + self.latency_ns, detections=dets)

@@ -195,14 +195,14 @@ class DeckRenderer:
         return (self._rays_C @ n_C) < -1e-9
 
     # -- rendering ------------------------------------------------------------------------
-    def render_clean(self, T_C_M: Transform) -> np.ndarray:
-        """The noise-free, unblurred image (uint8) of the deck seen from ``T_C_M`` (canvas size)."""
+    def render_clean(self, T_C_M: Transform, tags: bool = True) -> np.ndarray:
+        """The noise-free, unblurred image (uint8) of the deck seen from ``T_C_M`` (canvas size); ``tags=False`` leaves the tags out."""
         w, h = self._size
         canvas = np.full((h, w), 90, np.uint8)  # sky / no ground
         mask = self._plane_mask(T_C_M)
         if mask is not None and not mask.any():
             return canvas
-        layers = [(self._sea, np.zeros(2)), (self._deck, np.zeros(2))] + [(t, t.centre_M) for t in self._tags]
+        layers = [(self._sea, np.zeros(2)), (self._deck, np.zeros(2))] + ([(t, t.centre_M) for t in self._tags] if tags else [])
         for layer, ref in layers:
             level = self._level(layer, T_C_M, ref)
             H = self._homography(T_C_M, layer.A(level))
@@ -211,10 +211,13 @@ class DeckRenderer:
             canvas[~mask] = 90
         return canvas
 
-    def render(self, T_C_M: Transform, omega_C_radps: np.ndarray | None = None) -> np.ndarray:
-        """One camera frame (uint8, height x width) of the deck seen from ``T_C_M`` with optics and sensor noise."""
+    def render(self, T_C_M: Transform, omega_C_radps: np.ndarray | None = None, tags: bool = True) -> np.ndarray:
+        """One camera frame (uint8, height x width) of the deck seen from ``T_C_M`` with optics and sensor noise.
+
+        ``tags=False`` renders the deck with the tags covered (occlusion); the noise streams advance the same.
+        """
         o = self.options
-        img = self.render_clean(T_C_M)
+        img = self.render_clean(T_C_M, tags)
         if o.blur_sigma_px > 0.0:
             img = cv2.GaussianBlur(img, (0, 0), o.blur_sigma_px)
         if omega_C_radps is not None and o.exposure_s > 0.0:
