@@ -348,7 +348,12 @@ class MissionConfig(Section):
     tag_loss_timeout_s: float = param(2.0, "coast on prediction this long after the tag is lost, then revert to B", gt=0.0)
     descent_threshold_m: float = param(0.3, "start (and keep) descending while the horizontal relative error is below", gt=0.0)
     descent_rate_mps: float = param(0.4, "descent speed relative to the deck", gt=0.0)
-    final_descent_height_m: float = param(0.5, "below this height above the deck, descend without holding", ge=0.0)
+    final_descent_height_m: float = param(1.0, "below this height above the deck, descend without holding", ge=0.0)
+    descent_footprint_fraction: float = param(
+        0.4, "above the final height, pause descending while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
+    )
+    touchdown_timing: bool = param(True, "commit to the final descent only while the deck is not rising fast (estimated deck heave)")
+    max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
     search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
     search_period_s: float = param(20.0, "period of one search circle", gt=0.0)
     acquire_timeout_s: float = param(40.0, "abort if the tag is not acquired within this time in B", gt=0.0)
