@@ -4,7 +4,9 @@ Reads the measurements of LOG (any ROS 2 MCAP whose topics carry the needed mess
 types; map topic names with ``--topic imu=/mavros/imu/data`` or ``--topic-map FILE``, a
 TOML file of ``role = "/topic"`` lines) and writes the estimator's estimates (Odometry
 for quadrotor and ship, PoseWithCovarianceStamped for the relative pose, the biases in
-``/estimate/nav``) and its events to OUT. LOG is never modified.
+``/estimate/nav``) and its events to OUT. LOG is never modified. With ``--redetect`` the tags
+are detected again on LOG's camera images (the new detections are fed to the estimator and
+written to OUT).
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--topic-map", metavar="FILE", help="TOML file of role = '/topic' lines")
     parser.add_argument("--rate", type=float, default=20.0, metavar="HZ", help="estimate output rate (default 20)")
     parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    parser.add_argument(
+        "--redetect", action="store_true", help="detect the tags again on the log's camera images instead of reading its detections"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -45,9 +50,10 @@ def _topic_map(args: argparse.Namespace) -> dict[str, str]:
 def format_result(r: OfflineResult) -> str:
     speed = r.log_duration_s / r.wall_s if r.wall_s > 0 else float("inf")
     events = ", ".join(f"{k} {v}" for k, v in sorted(r.event_counts.items())) or "none"
+    redetected = f"\nredetected: {r.n_redetected_tags} tags in {r.n_redetected_frames} images" if r.n_redetected_frames else ""
     return (
         f"{r.estimator}: {r.n_estimates} estimates from {r.n_measurements} measurements "
-        f"({r.log_duration_s:.1f} s of log in {r.wall_s:.1f} s, {speed:.1f}x real time) -> {r.output}\nevents: {events}"
+        f"({r.log_duration_s:.1f} s of log in {r.wall_s:.1f} s, {speed:.1f}x real time) -> {r.output}\nevents: {events}{redetected}"
     )
 
 
@@ -74,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
             rate_hz=args.rate,
             force=args.force,
             progress=progress,
+            redetect=args.redetect,
         )
     finally:
         if bar is not None:

@@ -2,7 +2,9 @@
 
 ``shipnav simulate --scenario paper --estimator ekf --seed 1 -o run.mcap --summary run.json``
 flies rendezvous, tag acquisition, relative tracking, descent and touchdown with the chosen
-estimator. The test mode ``--fly hover|waypoints`` instead flies setpoints on *truth* state
+estimator. ``--vision rendered`` renders every camera frame and runs AprilTag detection on
+it in the loop (frames logged as CompressedImage + CameraInfo every ``--log-every-n-frames``).
+The test mode ``--fly hover|waypoints`` instead flies setpoints on *truth* state
 (no estimator, no mission), to exercise the world alone.
 """
 
@@ -26,6 +28,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--summary", type=Path, default=None, help="write the summary JSON here (default: next to the log)")
     p.add_argument("--fly", choices=FLY_MODES, help="TEST MODE: fly setpoints on truth state instead of the mission")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: [scenario] duration_s)")
+    p.add_argument(
+        "--vision",
+        choices=("synthetic", "rendered"),
+        default=None,
+        help="tag detections from noisy truth (synthetic) or rendered frames through AprilTag 3 (default: [camera] vision)",
+    )
+    p.add_argument(
+        "--log-every-n-frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="rendered vision: log every N-th frame as CompressedImage + CameraInfo, 0 = none (default: [camera] log_every_n_frames)",
+    )
     p.add_argument("-o", "--output", required=True, type=Path, help="MCAP log to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing log")
     p.set_defaults(func=run)
@@ -71,17 +86,33 @@ def format_summary(summary: dict, output: Path) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0; got {args.seed}")
-    scenario = load_scenario(args.scenario)
+    scenario = _with_camera_overrides(load_scenario(args.scenario), args)
     duration = scenario.scenario.duration_s if args.duration is None else args.duration
     if not duration > 0.0:
         raise UsageError(f"--duration must be > 0; got {duration}")
     if args.fly is None:
         return _run_mission(args, scenario, duration)
-    meta = {"mode": f"fly-{args.fly}", "seed": str(args.seed), "scenario": str(args.scenario)}
+    meta = {"mode": f"fly-{args.fly}", "seed": str(args.seed), "scenario": str(args.scenario), "vision": scenario.camera.vision}
     with LogWriter(args.output, force=args.force, scenario_toml=dump_scenario(scenario), metadata=meta) as log:
         result = fly_setpoints(scenario, args.seed, args.fly, duration, sink=log.write, static_tf=log.write_static_tf)
     print(format_result(result, args.output))
     return 0
+
+
+def _with_camera_overrides(scenario, args: argparse.Namespace):
+    """``--vision`` and ``--log-every-n-frames`` replace their ``[camera]`` fields (range-checked like the file's)."""
+    import dataclasses
+
+    changes = {}
+    if args.vision is not None:
+        changes["vision"] = args.vision
+    if args.log_every_n_frames is not None:
+        if args.log_every_n_frames < 0:
+            raise UsageError(f"--log-every-n-frames must be >= 0; got {args.log_every_n_frames}")
+        changes["log_every_n_frames"] = args.log_every_n_frames
+    if not changes:
+        return scenario
+    return dataclasses.replace(scenario, camera=dataclasses.replace(scenario.camera, **changes))
 
 
 def _run_mission(args: argparse.Namespace, scenario, duration: float) -> int:
@@ -98,6 +129,7 @@ def _run_mission(args: argparse.Namespace, scenario, duration: float) -> int:
     if summary_path.exists() and not args.force:
         raise UsageError(f"{summary_path}: exists; use --force to overwrite")
     meta = {"mode": "mission", "seed": str(args.seed), "scenario": str(args.scenario), "estimator": args.estimator}
+    meta["vision"] = scenario.camera.vision
     with LogWriter(args.output, force=args.force, scenario_toml=dump_scenario(scenario), metadata=meta) as log:
         result = run_mission(scenario, estimator=args.estimator, seed=args.seed, log=log)
     summary = result.summary()

@@ -8,6 +8,13 @@ standard views: Odometry for quadrotor and ship, PoseWithCovarianceStamped for t
 relative pose), together with its :class:`~shipnav.records.EstimatorEvent` s. Offline
 estimators (``offline = True``, e.g. ``fgo-batch``) see the whole log before they are
 asked for estimates.
+
+With ``redetect=True`` (``shipnav estimate LOG --redetect``) the log's tag detections are
+ignored; its camera images (``/camera/image/compressed``, with the ``/camera/camera_info`` in
+force) are decoded and run through detection and pose again (:class:`shipnav.vision.Redetector`,
+the gravity direction in C from the logged IMU attitude), and those detections, stamped at
+exposure and arriving after the scenario's ``tag.latency_s``, are what the estimator sees.
+They are written to the output log as well (``/camera/tag_detections``).
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from shipnav.io.mcap_log import LogReader, LogWriter
 from shipnav.io.ros_convert import ROLE_TOPICS
 from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsVelocity, ImuSample, NavEstimate, TagDetections
+from shipnav.vision.pipeline import Redetector
 
 __all__ = ["OfflineResult", "load_topic_map", "run_estimator_over_log"]
 
@@ -46,6 +54,8 @@ class OfflineResult:
     log_duration_s: float
     warnings: tuple[str, ...] = ()
     event_counts: dict[str, int] = field(default_factory=dict)
+    n_redetected_frames: int = 0  # images re-detected (redetect=True)
+    n_redetected_tags: int = 0  # tags found in them
 
 
 def load_topic_map(path: str | os.PathLike[str]) -> dict[str, str]:
@@ -88,14 +98,17 @@ def run_estimator_over_log(
     rate_hz: float = 20.0,
     force: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    redetect: bool = False,
 ) -> OfflineResult:
     """Run ``estimator_name`` over the measurements of ``log_path``; write estimates and events to ``out_path``.
 
     ``scenario``: the scenario (or its name/path) whose sensor models the estimator uses;
     by default the one recorded in the log, else the built-in defaults. ``topic_map``:
     role -> topic (see :meth:`LogReader.records`). ``progress(done, total)`` is called
-    as messages are consumed. Raises :class:`LogError` when the log has no IMU topic
-    (naming the topics it found) or when ``out_path`` is the input.
+    as messages are consumed. ``redetect``: detect tags again on the log's images instead of
+    reading its detections (see the module docstring). Raises :class:`LogError` when the log
+    has no IMU topic (naming the topics it found), when ``redetect`` is asked of a log without
+    images, or when ``out_path`` is the input.
     """
     if not rate_hz > 0.0:
         raise ConfigError(f"rate_hz must be > 0, got {rate_hz!r}")
@@ -111,9 +124,19 @@ def run_estimator_over_log(
         if roles["imu"] not in present:
             found = ", ".join(f"{name} ({info.msgtype})" for name, info in present.items()) or "none"
             raise LogError(f"{log_path}: no IMU topic {roles['imu']} (map one with --topic imu=TOPIC); topics found: {found}")
-        if roles["tag"] not in present:
-            warnings.append(f"{log_path}: no tag topic {roles['tag']}: running GPS/IMU only")
-        topics = [roles[r] for r in _MEASUREMENT_ROLES if roles[r] in present]
+        redetector = None
+        if redetect:
+            if roles["image"] not in present:
+                raise LogError(
+                    f"{log_path}: --redetect needs camera images on {roles['image']} (sensor_msgs/CompressedImage); the log has none "
+                    f"(simulate with --vision rendered and --log-every-n-frames > 0, or map one with --topic image=TOPIC)"
+                )
+            redetector = Redetector(sc, source=str(log_path))
+            topics = [roles[r] for r in (*_MEASUREMENT_ROLES, "image") if r != "tag" and roles[r] in present]
+        else:
+            if roles["tag"] not in present:
+                warnings.append(f"{log_path}: no tag topic {roles['tag']}: running GPS/IMU only")
+            topics = [roles[r] for r in _MEASUREMENT_ROLES if roles[r] in present]
         total = sum(present[t].count for t in topics)
         estimator = create_estimator(estimator_name, sc)
         offline = bool(getattr(estimator, "offline", False))
@@ -123,12 +146,19 @@ def run_estimator_over_log(
         stamps: list[int] = []
         next_ns: int | None = None
         n_meas, first_ns, last_ns = 0, None, None
+        n_tags = 0
         with LogWriter(
             out_path, force=force, scenario_toml=reader.scenario_toml, metadata={"input": str(log_path), "estimator": estimator_name}
         ) as writer:
             for w in warnings:
                 events.append(EstimatorEvent(0, estimator_name, "warning", w))
             for record in reader.records(topics=topics, topic_map=topic_map):
+                if redetector is not None:
+                    found = redetector.process(record)
+                    if found is not None:
+                        writer.write(found)
+                        n_tags += len(found.detections)
+                        record = found
                 if not isinstance(record, _MEASUREMENTS):
                     continue
                 n_meas += 1
@@ -175,4 +205,6 @@ def run_estimator_over_log(
         log_duration_s=duration,
         warnings=tuple(warnings),
         event_counts=counts,
+        n_redetected_frames=0 if redetector is None else redetector.n_frames,
+        n_redetected_tags=n_tags,
     )
