@@ -63,6 +63,13 @@ def main() -> None:
               f"vertical speed median {np.median(vz):.2f} m/s")  # fmt: skip
     print(f"  stage-C RMS: relative estimate {phase_rms('relative_estimate_m'):.3f} m, GPS-only relative "
           f"{phase_rms('relative_gps_m'):.3f} m, tracking {phase_rms('tracking_m'):.3f} m")  # fmt: skip
+    peaks = [r["switch_transient"]["peak_m"] for r in results if r.get("switch_transient", {}).get("peak_m") is not None]
+    settle = [r["switch_transient"]["settling_s"] for r in results if r.get("switch_transient", {}).get("peak_m") is not None]
+    if peaks:
+        settled = [x for x in settle if x is not None]
+        median_settle = np.median(settled) if settled else math.nan
+        print(f"  switch to relative control: tracking-error peak median {np.median(peaks):.2f} m (p95 {np.percentile(peaks, 95):.2f} m); "
+              f"settled below 0.5 m in {len(settled)}/{len(settle)} runs, median {median_settle:.1f} s")  # fmt: skip
     print(f"  mean wall time per mission {np.mean([r['wall_time_s'] for r in results]):.2f} s "
           f"({np.mean([r['sim_time_s'] / r['wall_time_s'] for r in results]):.0f}x real time)")  # fmt: skip
 

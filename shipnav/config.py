@@ -352,6 +352,7 @@ class MissionConfig(Section):
     descent_footprint_fraction: float = param(
         0.4, "above the final height, pause descending while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
     )
+    final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck below the final height (blind: the tags leave the view)", gt=0.0)
     touchdown_timing: bool = param(True, "commit to the final descent only while the deck is not rising fast (estimated deck heave)")
     max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
     search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
@@ -405,7 +406,7 @@ class FgoConfig(Section):
     tag_robust_k: float = param(1.345, "Huber threshold of the tag factors", gt=0.0)
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
     heading_bias_prior_std_deg: float = param(30.0, "prior std of the heading bias at start (mean 0)", gt=0.0)
-    ship_sideslip_std_mps: float = param(0.3, "prior on the pad's sideways (starboard) body velocity", gt=0.0)
+    ship_sideslip_std_mps: float = param(0.3, "prior on the ship's sideways (starboard) velocity at its centre of motion", gt=0.0)
     ship_angular_accel_psd: Vec3 = param(
         (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
     )

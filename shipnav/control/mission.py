@@ -236,8 +236,9 @@ class Mission:
             if self.phase == Phase.DESCEND:
                 pause = self._hold_descent(est, height, horizontal_error)
                 if not pause:
-                    self.height_d_m -= m.descent_rate_mps * dt
-                    climb_d = -m.descent_rate_mps
+                    rate = m.final_descent_rate_mps if height <= m.final_descent_height_m else m.descent_rate_mps
+                    self.height_d_m -= rate * dt
+                    climb_d = -rate
         u = saturate_norm(u, self.cfg_control.max_horizontal_accel_mps2)
         a_z = self.altitude.update(height, climb, self.height_d_m, climb_d, dt)
         roll, pitch, thrust = invert_command(u, a_z, self.mass, self.max_tilt)

@@ -149,6 +149,7 @@ def run_mission(
     gps_quad: np.ndarray | None = None
     gps_ship: np.ndarray | None = None
     first_tag_s: float | None = None
+    transient = _SwitchTransient()
     outcome = "timeout"
     t_ns = 0
     next_progress = 0.0
@@ -182,6 +183,8 @@ def run_mission(
             if phases:
                 phases[-1].end_s = t_ns / NS
             phases.append(PhaseSpan(status.phase_change.phase.value, t_ns / NS, t_ns / NS))
+            if status.phase_change.phase is Phase.TRACK:
+                transient.start(t_ns)
         if log is not None:
             if nav is not None:
                 log.write(nav)
@@ -194,6 +197,7 @@ def run_mission(
             est.drain_events()
         if nav is not None:
             _accumulate(rms, mission.phase, nav, world.quad_truth(), world.ship_truth(), gps_quad, gps_ship)
+        transient.add(t_ns, world.quad_truth(), world.ship_truth())
         if status.finished is not None:
             outcome = status.finished
             break
@@ -221,7 +225,46 @@ def run_mission(
         sim_time_s=t_ns / NS,
         wall_time_s=time.perf_counter() - wall0,
         first_tag_s=first_tag_s,
+        extra={"switch_transient": transient.summary()},
     )
+
+
+class _SwitchTransient:
+    """The true horizontal tracking error after the first switch to relative control.
+
+    Integrator seeding is judged on it: ``peak_m`` is the largest error within ``WINDOW_S``
+    of the switch, ``settling_s`` the time after which it stays below ``BAND_M`` (None if
+    it never does within the window, or the run ended first).
+    """
+
+    WINDOW_S = 20.0
+    BAND_M = 0.5
+
+    def __init__(self) -> None:
+        self.t0_ns: int | None = None
+        self.samples: list[tuple[float, float]] = []
+        self.done = False
+
+    def start(self, t_ns: int) -> None:
+        if self.t0_ns is None:
+            self.t0_ns = t_ns
+
+    def add(self, t_ns: int, quad: QuadTruth, ship: ShipTruth) -> None:
+        if self.t0_ns is None or self.done:
+            return
+        dt_s = (t_ns - self.t0_ns) / NS
+        if dt_s > self.WINDOW_S:
+            self.done = True
+            return
+        self.samples.append((dt_s, float(np.hypot(*(ship.T_E_M.p[:2] - quad.T_E_Q.p[:2])))))
+
+    def summary(self) -> dict[str, float | None]:
+        if not self.samples:
+            return {"peak_m": None, "settling_s": None, "window_s": self.WINDOW_S}
+        errors = [e for _, e in self.samples]
+        above = [t for t, e in self.samples if e > self.BAND_M]
+        settling = 0.0 if not above else (above[-1] if above[-1] < self.samples[-1][0] else None)
+        return {"peak_m": max(errors), "settling_s": settling, "window_s": self.WINDOW_S}
 
 
 def _accumulate(
