@@ -123,6 +123,7 @@ def load_series(path: str | Path, *, nav_topic: str | None = None) -> RunSeries:
         if reader.scenario_toml:
             scn = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path} (embedded scenario)")
             datum = Datum(scn.datum.lat_deg, scn.datum.lon_deg, scn.datum.alt_m)
+        run_meta = dict(reader.metadata.get("shipnav/run", {}))
         fixes: list[GpsFix] = []
         for rec in reader.records():
             end_ns = max(end_ns, rec.stamp_ns)
@@ -165,4 +166,5 @@ def load_series(path: str | Path, *, nav_topic: str | None = None) -> RunSeries:
         tag_t_s=np.array(tag_t),
         end_s=end_ns / NS,
         datum=datum,
+        extra=dict(run_meta),
     )
