@@ -15,7 +15,7 @@ import sys
 from shipnav import __version__
 from shipnav.errors import ShipnavError
 
-COMMANDS = ("simulate", "estimate", "info", "plot", "detect", "sweep")
+COMMANDS = ("simulate", "estimate", "info", "plot", "detect", "sweep", "compare", "export")
 
 
 def build_parser() -> argparse.ArgumentParser:

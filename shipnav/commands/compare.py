@@ -1,0 +1,48 @@
+"""``shipnav compare LOG... --estimators ekf,fgo,fgo-batch --out DIR``: several estimators over the same logs.
+
+Runs each estimator offline over each log's measurements (as ``shipnav estimate``), writes
+its estimates to ``DIR/estimates/``, and compares them with the log's truth:
+``DIR/metrics.json`` (every figure, per log and pooled), ``DIR/metrics.md`` (the table) and
+the plots ``compare_*.png``. A log without a topic an estimator needs is reported (topic
+and estimator) and the others go on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("compare", help="run several estimators over the same logs; metrics, table and plots", description=__doc__)
+    p.add_argument("logs", nargs="+", metavar="LOG", help="shipnav MCAP logs (with truth for the error metrics)")
+    p.add_argument("--estimators", "-e", default="ekf,fgo,fgo-batch", metavar="A,B,...", help="estimators (default ekf,fgo,fgo-batch)")
+    p.add_argument("--out", "-o", type=Path, required=True, metavar="DIR", help="output directory")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes, one log each (default 2)")
+    p.add_argument("--rate", type=float, default=20.0, metavar="HZ", help="estimate output rate (default 20)")
+    p.add_argument("--no-plots", action="store_true", help="metrics and table only")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from shipnav.errors import UsageError
+    from shipnav.evaluation.compare import compare_logs
+    from shipnav.evaluation.sweep import parse_estimators
+
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    estimators = parse_estimators(args.estimators)
+    result = compare_logs(args.logs, estimators, args.out, workers=args.workers, rate_hz=args.rate, plots=not args.no_plots)
+    for err in result.errors:
+        print(f"shipnav compare: error: {err}", file=sys.stderr)
+    print(result.table_markdown, end="")
+    print()
+    for path in result.files:
+        print(path)
+    n_ok = sum(1 for log in result.metrics["logs"] for r in log.get("runs", {}).values() if r.get("status") == "ok")
+    print(f"{n_ok} of {len(args.logs) * len(estimators)} runs in {result.wall_s:.1f} s")
+    return 0 if n_ok else 2

@@ -1,0 +1,37 @@
+"""``shipnav export LOG --tum DIR``: truth and estimate trajectories as TUM files (for evo and friends).
+
+Writes ``truth_quad.tum``, ``truth_ship.tum``, ``estimate_quad.tum``, ``estimate_ship.tum``,
+``estimate_relative.tum`` and ``truth_relative.tum`` (the topics the log has) and prints the
+translation APE of each estimate against its truth, as ``evo_ape tum`` would. evo also reads
+the log itself: ``evo_ape bag2 LOG /truth/quad /estimate/quad``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("export", help="export truth and estimate trajectories (TUM) from a log", description=__doc__)
+    p.add_argument("log", type=Path, metavar="LOG", help="a shipnav MCAP log")
+    p.add_argument("--tum", type=Path, required=True, metavar="DIR", help="directory for the .tum files")
+    p.add_argument("--max-diff", type=float, default=0.01, metavar="S", help="APE stamp association tolerance (default 0.01, evo's)")
+    p.add_argument("--force", action="store_true", help="overwrite existing .tum files")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from shipnav.evaluation.export import export_tum
+
+    result = export_tum(args.log, args.tum, force=args.force, max_diff_s=args.max_diff)
+    for topic in result.missing:
+        print(f"shipnav export: warning: {args.log}: no topic {topic}", file=sys.stderr)
+    for path in result.files:
+        print(path)
+    for name, ape in result.ape.items():
+        print(f"APE {name}: rmse {ape.rmse:.4f} m, mean {ape.mean:.4f}, median {ape.median:.4f}, max {ape.max:.4f} ({ape.n} pairs)")
+    return 0

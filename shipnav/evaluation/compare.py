@@ -1,0 +1,563 @@
+"""Several estimators over the same logs: error metrics against truth, tables and plots (``shipnav compare``).
+
+Each estimator is run offline over each log's measurements
+(:func:`shipnav.evaluation.offline.run_estimator_over_log`, the same code path as
+``shipnav estimate``); its estimates are written to ``DIR/estimates/<log>.<estimator>.mcap``
+and compared with the log's truth topics. Notation (PAPER.md "Frames"): E is ENU, Q the
+quadrotor body, Qp the body-fixed inertial frame (BFI, the paper's Q'), M the landing pad.
+
+Metrics of one run (:func:`run_metrics`), per mission phase and over the whole log:
+
+- relative position in BFI (paper: ``P_r = R_E^{Q'} (P_s - P_E)``): horizontal RMS
+  :math:`\\sqrt{\\frac1N\\sum_k |\\bar P_{r,k} - \\bar P^{true}_{r,k}|^2}` and vertical RMS,
+  over the samples where the estimate is ``relative_valid``, and the share of valid samples;
+- the GPS-only relative baseline :math:`\\bar y_{g,s} - \\bar y_{g,Q} - (\\bar P_s - \\bar P_E)`
+  (the paper's Fig. 5 comparison; it does not depend on the estimator);
+- inertial estimates: quadrotor ``p_E_Q`` and ship (its GPS antenna sits at the pad,
+  ``p_E_S`` vs the pad's ``T_E_M`` position), horizontal and vertical RMS;
+- heading bias :math:`b_\\psi` (wrapped difference, deg) and the GPS biases :math:`b_P`
+  (horizontal norm, m);
+- NEES (:func:`shipnav.evaluation.metrics.nees`) of the relative position (3 dof, the
+  position block of ``cov_relative``), the quadrotor position (3 dof, ``cov_quad``) and the
+  heading bias (1 dof): the mean over the run with its chi-square 95% band
+  (:func:`~shipnav.evaluation.metrics.nees_band`) and the share of samples inside the
+  one-sample band. Successive samples of one run are correlated, so the band of the time
+  average is narrower than it should be: read the share in the one-sample band first.
+
+Per log (not per estimator): touchdown (from the last truth samples: the CG in the pad
+frame, :math:`p_M = T_{E}^{M}{}^{-1} p_E`, horizontal offset, vertical speed relative to the
+pad, tilt relative to the deck; only when the feet are at the deck), time of the first tag
+detection, time to first tag after the acquire phase began, and the acquisition duration.
+
+Metrics that need truth are ``None`` with a reason in ``unavailable`` on logs without it.
+A log that lacks a topic an estimator needs gives an error entry naming the topic and the
+estimator; the other estimators and logs go on.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shipnav.errors import LogError, ShipnavError, UsageError
+from shipnav.evaluation.metrics import aggregate_phase_rms, nees, nees_band, percentiles
+from shipnav.evaluation.offline import run_estimator_over_log
+from shipnav.evaluation.series import NS, RunSeries, load_series, phase_at
+from shipnav.io.mcap_log import LogReader
+from shipnav.io.ros_convert import ROLE_TOPICS
+from shipnav.records import NavEstimate, SensorBiasTruth
+
+__all__ = [
+    "REQUIRED_ROLES",
+    "CompareResult",
+    "compare_logs",
+    "log_facts",
+    "missing_topics",
+    "run_metrics",
+    "touchdown_from_series",
+]
+
+#: Roles (topics, see :data:`shipnav.io.ros_convert.ROLE_TOPICS`) each estimator cannot run without.
+#: Every estimator propagates on the IMU; without tag detections they still run (GPS/IMU only).
+REQUIRED_ROLES: dict[str, tuple[str, ...]] = {"ekf": ("imu",), "fgo": ("imu",), "fgo-batch": ("imu",)}
+STAGE_C = ("track", "descend")
+NO_TRUTH = "no truth topics (/truth/quad, /truth/ship) in the log"
+
+TABLE_RMS_KEYS = ("stage_c_relative_horizontal_m", "stage_c_relative_vertical_m", "quad_horizontal_m", "ship_horizontal_m")
+RMS_KEYS = (
+    "relative_horizontal_m",
+    "relative_vertical_m",
+    "quad_horizontal_m",
+    "quad_vertical_m",
+    "ship_horizontal_m",
+    "ship_vertical_m",
+    "heading_bias_deg",
+    "gps_bias_quad_m",
+    "gps_bias_ship_m",
+)
+
+
+def missing_topics(present: Sequence[str], estimator: str, topic_map: dict[str, str] | None = None) -> list[str]:
+    """The topics ``estimator`` needs (:data:`REQUIRED_ROLES`) that are not among ``present``."""
+    roles = {**ROLE_TOPICS, **(topic_map or {})}
+    return [f"{roles[r]} ({r})" for r in REQUIRED_ROLES.get(estimator, ("imu",)) if roles[r] not in present]
+
+
+def _rms(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else None
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _positive_definite(P: np.ndarray) -> np.ndarray:
+    """Per sample: is the (N, d, d) stack symmetric positive definite (and finite)?"""
+    ok = np.all(np.isfinite(P.reshape(len(P), -1)), axis=1)
+    out = np.zeros(len(P), dtype=bool)
+    if np.any(ok):
+        sym = 0.5 * (P[ok] + np.swapaxes(P[ok], 1, 2))
+        out[np.flatnonzero(ok)] = np.linalg.eigvalsh(sym)[:, 0] > 0.0
+    return out
+
+
+def _nees_summary(errors: np.ndarray, covariances: np.ndarray) -> dict[str, Any]:
+    """Mean NEES of one run with its chi-square band, and the share of samples in the one-sample band."""
+    dof = errors.shape[1]
+    keep = _positive_definite(covariances) & np.all(np.isfinite(errors), axis=1)
+    n = int(np.sum(keep))
+    if n == 0:
+        return {"dof": dof, "n": 0, "mean": None, "band": None, "fraction_in_sample_band": None, "values": np.zeros(0)}
+    values = nees(errors[keep], covariances[keep])
+    lo1, hi1 = nees_band(dof, 1)
+    return {
+        "dof": dof,
+        "n": n,
+        "mean": float(np.mean(values)),
+        "band": list(nees_band(dof, n)),
+        "fraction_in_sample_band": float(np.mean((values >= lo1) & (values <= hi1))),
+        "values": values,
+        "keep": keep,
+    }
+
+
+@dataclass(slots=True)
+class BiasTruth:
+    """True sensor biases against time (from ``/truth/biases``)."""
+
+    t_s: np.ndarray
+    heading_rad: np.ndarray
+    gps_quad_E_m: np.ndarray
+    gps_ship_E_m: np.ndarray
+
+    @classmethod
+    def from_records(cls, records: Sequence[SensorBiasTruth]) -> BiasTruth | None:
+        if not records:
+            return None
+        return cls(
+            np.array([r.stamp_ns / NS for r in records]),
+            np.array([r.heading_bias_rad for r in records]),
+            np.array([r.gps_bias_quad_E_m for r in records]).reshape(-1, 3),
+            np.array([r.gps_bias_ship_E_m for r in records]).reshape(-1, 3),
+        )
+
+    def at(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def interp(a: np.ndarray) -> np.ndarray:
+            return np.stack([np.interp(t_s, self.t_s, a[:, k]) for k in range(a.shape[1])], axis=1)
+
+        return np.interp(t_s, self.t_s, np.unwrap(self.heading_rad)), interp(self.gps_quad_E_m), interp(self.gps_ship_E_m)
+
+
+def touchdown_from_series(series: RunSeries, leg_height_m: float = 0.1, contact_tolerance_m: float = 0.05) -> dict[str, Any]:
+    """Touchdown figures from the last truth samples of a log.
+
+    The CG in the pad frame ``p_M = R_E_M^T (p_E_Q - p_E_M)``; contact is taken to have happened
+    when the log ends with the CG within ``leg_height_m + contact_tolerance_m`` of the deck (the
+    runner stops at contact and fixes the vehicle to the deck). Horizontal error ``|p_M[:2]|``,
+    vertical speed ``|dp_M/dt|_z`` over the last whole truth interval before ``p_M`` froze
+    (one truth period earlier than contact), tilt: angle between the body z axis and the deck normal.
+    """
+    if not series.has_truth:
+        return {"contact": None, "unavailable": NO_TRUTH}
+    quad, ship = series.quad, series.ship
+    assert quad is not None and ship is not None
+    # The pad pose at the quadrotor's last stamps (the vehicle is fixed to the deck after contact,
+    # so p_M stops changing there: the relative velocity is that of the last interval that moved).
+    t = quad.t_s[-12:]
+    p_E_M, R_E_M = ship.p_at(t), ship.R_at(t)
+    p_M = np.einsum("nji,nj->ni", R_E_M, quad.p[-12:] - p_E_M)
+    if len(t) < 2:
+        return {"contact": None, "unavailable": "too few truth samples at the end of the log"}
+    steps = np.linalg.norm(np.diff(p_M, axis=0), axis=1)
+    moving = np.flatnonzero(steps > 1e-6)
+    # The last interval that moved ends at contact part-way through; the one before is free flight.
+    k = int(moving[-1]) if moving.size > 1 else (int(moving[-1]) + 1 if moving.size else len(t) - 1)
+    v_rel_M = (p_M[k] - p_M[k - 1]) / (t[k] - t[k - 1])
+    z_Q_in_M = R_E_M[-1].T @ quad.R[-1][:, 2]
+    tilt_deg = float(np.degrees(np.arccos(np.clip(z_Q_in_M[2], -1.0, 1.0))))
+    contact = bool(p_M[-1, 2] <= leg_height_m + contact_tolerance_m)
+    out: dict[str, Any] = {"contact": contact, "t_s": float(t[k]), "height_m": float(p_M[-1, 2])}
+    if contact:
+        out.update(horizontal_error_m=float(np.hypot(p_M[-1, 0], p_M[-1, 1])), vertical_speed_mps=float(abs(v_rel_M[2])), tilt_deg=tilt_deg)
+    return out
+
+
+def log_facts(series: RunSeries, leg_height_m: float = 0.1) -> dict[str, Any]:
+    """Estimator-independent figures of one log: touchdown, first tag, acquisition, GPS-only baseline."""
+    starts = {name: t for t, name in reversed(series.phases)}  # first start of each phase
+    first_tag = float(series.tag_t_s[0]) if len(series.tag_t_s) else None
+    acquire = starts.get("acquire")
+    track = starts.get("track")
+    return {
+        "log": str(series.path),
+        "truth": series.has_truth,
+        "duration_s": series.end_s,
+        "phases": [[t, name] for t, name in series.phases],
+        "first_tag_s": first_tag,
+        "time_to_first_tag_s": None if first_tag is None or acquire is None else max(0.0, first_tag - acquire),
+        "acquisition_duration_s": None if acquire is None or track is None or track < acquire else track - acquire,
+        "touchdown": touchdown_from_series(series, leg_height_m),
+    }
+
+
+def _gps_relative_error(series: RunSeries, t_s: np.ndarray) -> np.ndarray:
+    """Horizontal GPS-only relative error at ``t_s`` (latest fixes of each receiver), NaN before both."""
+    from shipnav.evaluation.plots import _gps_relative_error as gps_error
+
+    return gps_error(series, t_s)
+
+
+def run_metrics(
+    series: RunSeries, nav: Sequence[NavEstimate], biases: BiasTruth | None = None
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The metrics of one estimator's estimates ``nav`` against the truth in ``series`` (module docstring).
+
+    Returns the JSON-ready metrics and the time series behind them (``t_s``, errors, NEES),
+    which the plots use.
+    """
+    if not nav:
+        return {"n_estimates": 0, "phases": {}, "overall": {}, "nees": {}, "unavailable": "the estimator gave no estimate"}, {}
+    t = np.array([e.stamp_ns / NS for e in nav])
+    valid = np.array([e.relative_valid for e in nav], dtype=bool)
+    base: dict[str, Any] = {"n_estimates": len(nav), "relative_valid_fraction": float(np.mean(valid))}
+    if not series.has_truth:
+        return {**base, "phases": {}, "overall": {}, "nees": {}, "unavailable": NO_TRUTH}, {"t_s": t}
+    p_rel = np.array([e.p_Qp_M for e in nav]).reshape(-1, 3)
+    p_q = np.array([e.p_E_Q for e in nav]).reshape(-1, 3)
+    p_s = np.array([e.p_E_S for e in nav]).reshape(-1, 3)
+    inertial = np.array([e.inertial_valid for e in nav], dtype=bool)
+    true_rel = series.true_relative_at(t)
+    assert series.quad is not None and series.ship is not None
+    e_rel = p_rel - true_rel
+    e_rel[~valid] = np.nan
+    e_q = p_q - series.quad.p_at(t)
+    e_s = p_s - series.ship.p_at(t)
+    e_q[~inertial] = np.nan
+    e_s[~inertial] = np.nan
+    err: dict[str, np.ndarray] = {
+        "relative_horizontal_m": np.hypot(e_rel[:, 0], e_rel[:, 1]),
+        "relative_vertical_m": e_rel[:, 2],
+        "quad_horizontal_m": np.hypot(e_q[:, 0], e_q[:, 1]),
+        "quad_vertical_m": e_q[:, 2],
+        "ship_horizontal_m": np.hypot(e_s[:, 0], e_s[:, 1]),
+        "ship_vertical_m": e_s[:, 2],
+    }
+    hb_est = np.array([e.heading_bias_rad for e in nav])
+    hb_var = np.array([e.heading_bias_var_rad2 for e in nav])
+    unavailable: dict[str, str] = {}
+    hb_true = np.full(len(t), np.nan)
+    if biases is not None:
+        hb_true, gq_true, gs_true = biases.at(t)
+        gq_est = np.array([e.gps_bias_quad_E_m for e in nav]).reshape(-1, 3)
+        gs_est = np.array([e.gps_bias_ship_E_m for e in nav]).reshape(-1, 3)
+        err["heading_bias_deg"] = np.degrees(_wrap(hb_est - hb_true))
+        err["gps_bias_quad_m"] = np.hypot(*(gq_est - gq_true)[:, :2].T)
+        err["gps_bias_ship_m"] = np.hypot(*(gs_est - gs_true)[:, :2].T)
+    else:
+        for k in ("heading_bias_deg", "gps_bias_quad_m", "gps_bias_ship_m"):
+            err[k] = np.full(len(t), np.nan)
+        unavailable["biases"] = "no /truth/biases topic in the log"
+    err["gps_relative_horizontal_m"] = _gps_relative_error(series, t)
+
+    phase = phase_at(series.phases, t)
+    phases: dict[str, dict[str, float | None]] = {}
+    for name in dict.fromkeys(p for p in phase if p):
+        sel = phase == name
+        row: dict[str, float | None] = {k: _rms(v[sel]) for k, v in err.items()}
+        row["relative_valid_fraction"] = float(np.mean(valid[sel]))
+        phases[name] = row
+    stage_c = np.isin(phase, STAGE_C)
+    overall: dict[str, float | None] = {k: _rms(v) for k, v in err.items()}
+    overall["stage_c_relative_horizontal_m"] = _rms(err["relative_horizontal_m"][stage_c])
+    overall["stage_c_relative_vertical_m"] = _rms(err["relative_vertical_m"][stage_c])
+
+    cov_rel = np.array([e.cov_relative for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
+    cov_q = np.array([e.cov_quad for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
+    nees_rel = _nees_summary(np.where(valid[:, None], e_rel, np.nan), cov_rel)
+    nees_q = _nees_summary(e_q, cov_q)
+    nees_h = (
+        _nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
+        if biases is not None
+        else {"dof": 1, "n": 0, "mean": None, "band": None, "fraction_in_sample_band": None, "values": np.zeros(0)}
+    )
+    series_out = {
+        "t_s": t,
+        "phase": phase,
+        "valid": valid,
+        "heading_bias_est_rad": hb_est,
+        "heading_bias_var_rad2": hb_var,
+        "heading_bias_true_rad": hb_true,
+        "nees_relative_t_s": t[nees_rel["keep"]] if "keep" in nees_rel else np.zeros(0),
+        "nees_relative": nees_rel["values"],
+        **err,
+    }
+    strip = ("values", "keep")
+    metrics = {
+        **base,
+        "phases": phases,
+        "overall": overall,
+        "nees": {
+            "relative_position": {k: v for k, v in nees_rel.items() if k not in strip},
+            "quad_position": {k: v for k, v in nees_q.items() if k not in strip},
+            "heading_bias": {k: v for k, v in nees_h.items() if k not in strip},
+        },
+    }
+    if unavailable:
+        metrics["unavailable"] = unavailable
+    return metrics, series_out
+
+
+def _read_biases(path: Path) -> BiasTruth | None:
+    with LogReader(path) as reader:
+        topic = ROLE_TOPICS["bias_truth"]
+        if topic not in reader.topics():
+            return None
+        return BiasTruth.from_records([r for r in reader.records(topics=[topic]) if isinstance(r, SensorBiasTruth)])
+
+
+def _read_nav(path: Path) -> list[NavEstimate]:
+    with LogReader(path) as reader:
+        return [r for r in reader.records(topics=[ROLE_TOPICS["estimate"]]) if isinstance(r, NavEstimate)]
+
+
+def _estimate_path(out_dir: Path, log: Path, index: int, estimator: str) -> Path:
+    return out_dir / "estimates" / f"{index:03d}_{log.stem}.{estimator}.mcap"
+
+
+def _process_log(index: int, log: str, estimators: Sequence[str], out_dir: str, rate_hz: float, leg_height_m: float) -> dict[str, Any]:
+    """One log: every estimator over it, the metrics of each (a worker's task; returns picklable data)."""
+    path, out = Path(log), Path(out_dir)
+    result: dict[str, Any] = {"index": index, "log": log, "runs": {}, "series": {}}
+    try:
+        with LogReader(path) as reader:
+            present = list(reader.topics())
+        series = load_series(path)
+        biases = _read_biases(path)
+    except ShipnavError as exc:
+        result["error"] = str(exc)
+        return result
+    result["facts"] = log_facts(series, leg_height_m)
+    for name in estimators:
+        missing = missing_topics(present, name)
+        if missing:
+            needs = ", ".join(missing)
+            result["runs"][name] = {"status": "error", "error": f"{path}: estimator {name} needs topic {needs}, which the log lacks"}
+            continue
+        est_path = _estimate_path(out, path, index, name)
+        try:
+            run = run_estimator_over_log(path, name, est_path, rate_hz=rate_hz, force=True)
+            nav = _read_nav(est_path)
+        except ShipnavError as exc:
+            result["runs"][name] = {"status": "error", "error": f"{path}: estimator {name}: {exc}"}
+            continue
+        metrics, arrays = run_metrics(series, nav, biases)
+        rtf = run.log_duration_s / run.wall_s if run.wall_s > 0 else None
+        result["runs"][name] = {
+            "status": "ok",
+            "estimates": str(est_path),
+            "wall_s": run.wall_s,
+            "realtime_factor": rtf,
+            "warnings": list(run.warnings),
+            "events": run.event_counts,
+            **metrics,
+        }
+        result["series"][name] = arrays
+    return result
+
+
+@dataclass(slots=True)
+class CompareResult:
+    """What ``compare_logs`` wrote and found."""
+
+    out_dir: Path
+    metrics: dict[str, Any]
+    table_markdown: str
+    files: list[Path] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def _aggregate(per_log: list[dict[str, Any]], estimators: Sequence[str]) -> dict[str, Any]:
+    """Pool per-run figures over logs, per estimator (RMS pooled as in aggregate_phase_rms)."""
+    out: dict[str, Any] = {}
+    for name in estimators:
+        runs = [r["runs"][name] for r in per_log if r.get("runs", {}).get(name, {}).get("status") == "ok"]
+        with_truth = [r for r in runs if r.get("overall")]
+        phase_rms = aggregate_phase_rms([r["phases"] for r in with_truth])
+        overall = aggregate_phase_rms([{"overall": r["overall"]} for r in with_truth]).get("overall", {})
+        nees_out: dict[str, Any] = {}
+        for key in ("relative_position", "quad_position", "heading_bias"):
+            items = [r["nees"][key] for r in with_truth if r["nees"].get(key, {}).get("n")]
+            n = sum(i["n"] for i in items)
+            if n == 0:
+                nees_out[key] = {"n": 0, "mean": None, "band": None, "fraction_in_sample_band": None}
+                continue
+            dof = items[0]["dof"]
+            nees_out[key] = {
+                "dof": dof,
+                "n": n,
+                "runs": len(items),
+                "mean": sum(i["mean"] * i["n"] for i in items) / n,
+                "band": list(nees_band(dof, n)),
+                "fraction_in_sample_band": sum(i["fraction_in_sample_band"] * i["n"] for i in items) / n,
+            }
+        out[name] = {
+            "runs_ok": len(runs),
+            "runs_with_truth": len(with_truth),
+            "phases": {p: {m: v.to_dict() for m, v in ms.items()} for p, ms in phase_rms.items()},
+            "overall": {m: v.to_dict() for m, v in overall.items()},
+            "nees": nees_out,
+            "wall_s_total": sum(r["wall_s"] for r in runs),
+            "realtime_factor_median": percentiles([r["realtime_factor"] for r in runs], (50.0,))["p50"],
+        }
+    facts = [r["facts"] for r in per_log if "facts" in r]
+    tds = [f["touchdown"] for f in facts if f["touchdown"].get("contact")]
+    out["_logs"] = {
+        "n": len(per_log),
+        "with_truth": sum(1 for f in facts if f["truth"]),
+        "touchdowns": len(tds),
+        "touchdown_horizontal_error_m": percentiles([t["horizontal_error_m"] for t in tds]),
+        "touchdown_vertical_speed_mps": percentiles([t["vertical_speed_mps"] for t in tds]),
+        "time_to_first_tag_s": percentiles([f["time_to_first_tag_s"] for f in facts]),
+        "acquisition_duration_s": percentiles([f["acquisition_duration_s"] for f in facts]),
+    }
+    return out
+
+
+def _fmt(v: float | None, spec: str = ".3f") -> str:
+    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
+    """The comparison table (pooled over logs): one row per estimator plus the GPS-only baseline."""
+    lines = [
+        "| estimator | runs | stage-C rel. horiz. RMS (m) | stage-C rel. vert. RMS (m) | quad horiz. RMS (m) | ship horiz. RMS (m) "
+        "| heading bias RMS (deg) | quad GPS bias RMS (m) | rel. NEES mean [95% band] | rel. NEES in 1-sample band | x real time |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+
+    def pooled(row: dict[str, Any], key: str) -> float | None:
+        return row.get(key, {}).get("pooled")
+
+    for name in estimators:
+        s = summary[name]
+        o = s["overall"]
+        nr = s["nees"]["relative_position"]
+        band = "" if nr.get("band") is None else f" [{nr['band'][0]:.2f}, {nr['band'][1]:.2f}]"
+        cells = [
+            name,
+            str(s["runs_ok"]),
+            *(_fmt(pooled(o, k)) for k in TABLE_RMS_KEYS),
+            _fmt(pooled(o, "heading_bias_deg"), ".2f"),
+            _fmt(pooled(o, "gps_bias_quad_m")),
+            _fmt(nr.get("mean"), ".2f") + band,
+            _fmt(nr.get("fraction_in_sample_band"), ".2f"),
+            _fmt(s["realtime_factor_median"], ".1f"),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    first = next((summary[n] for n in estimators if summary[n]["runs_with_truth"]), None)
+    if first is not None:
+        lines.append(
+            f"| GPS-only | {first['runs_with_truth']} | {_fmt(first['overall'].get('gps_relative_horizontal_m', {}).get('pooled'))} "
+            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
+        )
+    logs = summary["_logs"]
+    td = logs["touchdown_horizontal_error_m"]
+    lines += [
+        "",
+        f"Logs: {logs['n']} ({logs['with_truth']} with truth). Touchdowns: {logs['touchdowns']}; horizontal error "
+        f"median {_fmt(td['p50'])} m, p95 {_fmt(td['p95'])} m. Time to first tag after acquire began: median "
+        f"{_fmt(logs['time_to_first_tag_s']['p50'], '.1f')} s; acquisition duration median "
+        f"{_fmt(logs['acquisition_duration_s']['p50'], '.1f')} s.",
+        "GPS-only row: the whole-log RMS of the GPS-only relative baseline over the estimator's output stamps. "
+        "Stage C = track + descend phases. NEES pooled over all valid samples of all logs.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _strip_for_json(per_log: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in per_log.items() if k != "series"}
+
+
+def compare_logs(
+    logs: Sequence[str | os.PathLike[str]],
+    estimators: Sequence[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    workers: int = 1,
+    rate_hz: float = 20.0,
+    leg_height_m: float = 0.1,
+    plots: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> CompareResult:
+    """Run every estimator over every log; write ``metrics.json``, ``metrics.md`` and plots to ``out_dir``.
+
+    ``workers`` > 1 processes logs in a process pool (one task per log: its estimators in
+    turn). Per (log, estimator) failures are recorded in ``errors`` and in the JSON; the rest
+    goes on. Raises :class:`UsageError` for no logs or no estimators.
+    """
+    if not logs:
+        raise UsageError("compare needs at least one log")
+    if not estimators:
+        raise UsageError("compare needs at least one estimator")
+    if workers < 1:
+        raise UsageError(f"workers must be >= 1, got {workers}")
+    for log in logs:
+        if not Path(log).exists():
+            raise LogError(f"{log}: no such log")
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    (out / "estimates").mkdir(parents=True, exist_ok=True)
+    args = [(i, str(log), tuple(estimators), str(out), rate_hz, leg_height_m) for i, log in enumerate(logs)]
+    results: list[dict[str, Any]] = []
+    if workers == 1 or len(args) == 1:
+        for a in args:
+            results.append(_process_log(*a))
+            if progress is not None:
+                progress(len(results), len(args))
+    else:
+        with ProcessPoolExecutor(max_workers=min(workers, len(args))) as pool:
+            futures = [pool.submit(_process_log, *a) for a in args]
+            for fut in as_completed(futures):
+                results.append(fut.result())
+                if progress is not None:
+                    progress(len(results), len(args))
+    results.sort(key=lambda r: r["index"])
+    errors = [r["error"] for r in results if "error" in r]
+    errors += [run["error"] for r in results for run in r.get("runs", {}).values() if run.get("status") == "error"]
+    summary = _aggregate(results, estimators)
+    table = markdown_table(summary, estimators)
+    metrics = {
+        "estimators": list(estimators),
+        "logs": [_strip_for_json(r) for r in results],
+        "summary": summary,
+        "errors": errors,
+        "wall_s": time.perf_counter() - t0,
+    }
+    files = [out / "metrics.json", out / "metrics.md"]
+    if plots:
+        from shipnav.evaluation.compare_plots import write_compare_plots
+
+        files += write_compare_plots(results, estimators, out)
+    metrics["wall_s"] = time.perf_counter() - t0
+    files[0].write_text(json.dumps(metrics, indent=1, default=_json_default) + "\n")
+    files[1].write_text(table)
+    return CompareResult(out, metrics, table, files, errors, metrics["wall_s"])
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
