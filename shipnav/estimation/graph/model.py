@@ -22,8 +22,8 @@ Factors: preintegrated IMU between keyframes (Forster et al.), bias random walk,
 Gauss-Markov GPS biases ``b_{k+1} = phi b_k + w``, GPS ``y_g = P + b_P + eps``
 (PAPER.md "Sensor models"), the reported attitude ``R_rep = Rz(b_psi) R_E_Q`` with a
 random-walk ``b_psi``, the ship's white-noise-on-acceleration motion prior (constant
-body twist, so it follows an arc) with a sideslip prior tying the pad's heading to its
-course, and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
+body twist, so it follows an arc) with a no-sideslip prior at the ship's centre of motion
+tying the pad's heading to its course (:func:`ship_twist_information`), and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
 ``BetweenFactorPose3(x, s)`` behind a chi-square gate.
 
 Measurements are attached to keyframes by their *exposure* time: a GPS fix to the
@@ -54,7 +54,7 @@ from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, skew, yaw_f
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
 
-__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SmootherError"]
+__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SmootherError", "ship_twist_information"]
 
 NS = 1_000_000_000
 GRAVITY_MPS2 = 9.81
@@ -88,7 +88,7 @@ class GraphNoise:
     tag_sigmas: np.ndarray  # rotation (3) then translation (3)
     tag_robust_k: float
     ship_psd: np.ndarray  # WNOA q_psd: angular (3), linear (3)
-    ship_twist_prior_sigmas: np.ndarray
+    ship_twist_information: np.ndarray  # 6x6 information of the per-keyframe twist prior (mean 0)
 
     @staticmethod
     def from_scenario(scenario: Scenario) -> GraphNoise:
@@ -128,8 +128,28 @@ class GraphNoise:
             tag_sigmas=np.array([max(tag.attitude_noise_std_deg, 0.1) * _DEG] * 3 + [max(tag.position_noise_std_m, 0.005)] * 3),
             tag_robust_k=fgo.tag_robust_k,
             ship_psd=np.array([*fgo.ship_angular_accel_psd, *fgo.ship_linear_accel_psd]),
-            ship_twist_prior_sigmas=np.array([0.05, 0.05, 0.05, fgo.ship_sideslip_std_mps, 100.0, 10.0]),
+            ship_twist_information=ship_twist_information(
+                np.array(scenario.ship.deck.pad_offset_M_m, dtype=float), fgo.ship_sideslip_std_mps
+            ),
         )
+
+
+def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float) -> np.ndarray:
+    """Information matrix of the per-keyframe prior on the pad twist ``w = [omega_M, v_M]`` (mean 0).
+
+    The ship does not slip sideways at its *centre of motion*, which sits at ``-r`` from the
+    pad (``r = [ship.deck] pad_offset_M_m``, pad axes): ``v_cm = v_M - omega_M x r`` and the
+    prior is ``e = (v_cm)_x = v_x - (omega_y r_z - omega_z r_y) ~ N(0, sigma_slip^2)``, a
+    linear function ``a^T w``. (Putting the no-sideslip prior on the pad itself is wrong by
+    ``omega_z r_y / U``: 20 m aft of the centre on a 0.3 deg/s arc at 2 m/s that is a 3 deg
+    heading error, which the tags then pass on to the heading bias.) The other terms are
+    weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates about level), yaw rate
+    ``N(0, 0.1^2)``, forward and vertical speed ``N(0, 100^2)``, ``N(0, 10^2)``.
+    """
+    r = np.asarray(lever_M_m, dtype=float)
+    a = np.array([0.0, -r[2], r[1], 1.0, 0.0, 0.0])
+    weak = np.array([0.05, 0.05, 0.1, np.inf, 100.0, 10.0])
+    return np.diag(1.0 / weak**2) + np.outer(a, a) / sideslip_std_mps**2
 
 
 @dataclass(slots=True)
@@ -468,7 +488,7 @@ class GraphBuilder:
                 gtsam.StateData(S(k0), W(k0), self.t_s(prev.stamp_ns)), gtsam.StateData(S(k1), W(k1), self.t_s(t1_ns)), n.ship_psd
             )
         )
-        g.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), _sigmas(n.ship_twist_prior_sigmas)))
+        g.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), gtsam.noiseModel.Gaussian.Information(n.ship_twist_information)))
         g.add(gauss_markov_factor(G(k0), G(k1), phi_q, _sigmas(n.gps_quad_bias_ss * math.sqrt(1.0 - phi_q**2))))
         g.add(gauss_markov_factor(H(k0), H(k1), phi_s, _sigmas(n.gps_ship_bias_ss * math.sqrt(1.0 - phi_s**2))))
         g.add(gtsam.BetweenFactorDouble(Y(k0), Y(k1), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, n.heading_walk_std * math.sqrt(dt))))

@@ -35,12 +35,16 @@ class SynthRun:
     info: dict = field(default_factory=dict)
 
 
+PAD_LEVER_M = np.array([0.0, -20.0, 5.0])  # the pad from the ship's centre of motion: the default [ship.deck] pad_offset_M_m
+
+
 def _ship(t: float, speed: float = 2.0, turn: float = math.radians(0.3), course0: float = math.radians(90.0)) -> Transform:
+    """The pad pose ``T_E_M``: the centre of motion follows the arc without sideslip; the pad sits at ``PAD_LEVER_M`` from it."""
     c = course0 + turn * t
     p = np.array([(speed / turn) * (math.sin(c) - math.sin(course0)), -(speed / turn) * (math.cos(c) - math.cos(course0)), 0.0])
     p[2] = 0.3 * math.sin(2 * math.pi * t / 6.0)
     R = R_from_euler_zyx(0.03 * math.sin(2 * math.pi * t / 9.0), 0.02 * math.sin(2 * math.pi * t / 5.0), c - math.pi / 2)
-    return Transform(R, p)
+    return Transform(R, p + R @ PAD_LEVER_M)
 
 
 def _quad(t: float) -> Transform:
@@ -66,6 +70,7 @@ def make_run(
     with_tags: bool = True,
     heading_bias_deg: float = 20.0,
 ) -> SynthRun:
+    assert np.allclose(scenario.ship.deck.pad_offset_M_m, PAD_LEVER_M), "the synthetic ship places the pad at PAD_LEVER_M"
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
     r_imu, r_att, r_gq, r_gs, r_tag, r_false = rngs
     imu_cfg = scenario.imu
