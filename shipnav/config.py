@@ -197,7 +197,7 @@ class DeckMotionConfig(Section):
 class ShipConfig(Section):
     """[ship]: horizontal track of the ship (the landing pad frame M moves with it)."""
 
-    track: str = param("arc", "kind of track", choices=("constant", "arc", "waypoints"))
+    track: str = param("arc", "kind of track", choices=("constant", "arc", "waypoints", "random_walk"))
     speed_mps: float = param(2.0, "speed over ground", ge=0.0)
     start_E_m: Vec2 = param((0.0, 0.0), "position at t = 0 (east, north)", length=2)
     heading_deg: float = param(90.0, "course at t = 0, counter-clockwise from east (90 = north)")
@@ -205,6 +205,9 @@ class ShipConfig(Section):
     waypoints_E_m: tuple[Vec2, ...] = param((), "waypoints (east, north) for track = 'waypoints'")
     deck_motion: bool = param(True, "heave, roll and pitch the deck")
     deck: DeckMotionConfig = param(DeckMotionConfig, "deck motion")
+    walk_std_m: float = param(0.5, "random_walk: stationary std of each horizontal offset from start_E_m", ge=0.0)
+    walk_period_s: float = param(3.0, "random_walk: natural period of the stochastic oscillator that moves the pad", gt=0.0)
+    walk_damping: float = param(0.5, "random_walk: damping ratio of that oscillator", gt=0.0)
 
     def check(self) -> None:
         if self.track == "waypoints" and len(self.waypoints_E_m) < 1:

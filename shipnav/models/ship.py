@@ -7,7 +7,15 @@ is the direction of its y axis; ``heading`` counts counter-clockwise from East.
 
 Track (``[ship] track``): ``constant`` (straight line), ``arc`` (constant speed U and course
 rate r: ``psi(t) = psi0 + r t``, ``p(t) = p0 + (U / r) [sin psi - sin psi0, cos psi0 - cos psi]``),
-``waypoints`` (straight legs at speed U through the waypoints, then straight on).
+``waypoints`` (straight legs at speed U through the waypoints, then straight on),
+``random_walk`` (a pad moved about by hand, e.g. the paper's indoor tag on a pole: each
+horizontal offset ``x`` from ``start_E_m`` is a stochastic oscillator
+``x'' = -2 zeta w_n x' - w_n^2 x + w(t)``, ``w_n = 2 pi / walk_period_s``, white ``w`` of
+PSD ``q = 4 zeta w_n^3 sigma^2`` so that ``x`` has the stationary std ``sigma = walk_std_m``
+and ``x'`` the std ``w_n sigma``; the course stays at ``heading_deg``). Its path is drawn
+on a 10 ms grid, in 60 s blocks as time advances, from its own Generator (spawned from the
+ship's after the wave draws, so other tracks draw exactly as before); between grid points
+it is interpolated linearly (the reported velocity is the slope of the interval).
 
 Deck motion: the sea is a sum of N sinusoids drawn from the wave spectrum of the sea
 state (Bretschneider / ITTC two-parameter, or JONSWAP normalised to the same H_s),
@@ -154,6 +162,56 @@ class ShipMotion:
         self._amp_rate = self._amp * w_e
         self._cplx = cplx
         self._cplx_rate = cplx * (1j * w_e)
+        if cfg.track == "random_walk":
+            self._walk_rng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
+            self._walk_state = np.array([0.0, 0.0, 0.0, 0.0])  # x_e, x_n, v_e, v_n at the end of the grid
+            if cfg.walk_std_m > 0.0:  # start from the stationary distribution
+                wn = 2.0 * math.pi / cfg.walk_period_s
+                self._walk_state = self._walk_rng.normal(0.0, 1.0, 4) * np.array([1.0, 1.0, wn, wn]) * cfg.walk_std_m
+            self._walk_t = np.array([0.0])
+            self._walk_xv = self._walk_state[None, :].copy()
+
+    # ---------------------------------------------------------------- random walk
+    _WALK_DT_S = 0.01
+    _WALK_BLOCK = 6000
+
+    def _extend_walk(self, t_s: float) -> None:
+        """Draw the hand-held walk on its grid up to ``t_s`` (exact discretisation of the oscillator per step)."""
+        cfg = self.cfg
+        wn, zeta, dt = 2.0 * math.pi / cfg.walk_period_s, cfg.walk_damping, self._WALK_DT_S
+        q = 4.0 * zeta * wn**3 * cfg.walk_std_m**2
+        A = np.array([[0.0, 1.0], [-(wn**2), -2.0 * zeta * wn]])
+        # Van Loan: the discrete transition F and process noise Qd of one step
+        from scipy.linalg import expm
+
+        M = np.zeros((4, 4))
+        M[:2, :2], M[:2, 2:], M[2:, 2:] = -A, np.diag([0.0, q]), A.T
+        E = expm(M * dt)
+        F = E[2:, 2:].T
+        Qd = F @ E[:2, 2:]
+        L = np.linalg.cholesky(0.5 * (Qd + Qd.T) + 1e-18 * np.eye(2))
+        while self._walk_t[-1] < t_s:
+            n = self._WALK_BLOCK
+            noise = self._walk_rng.normal(0.0, 1.0, (n, 2, 2))  # step, axis, (x, v)
+            out = np.empty((n, 4))
+            x = self._walk_state.reshape(2, 2, order="F").T.copy()  # rows: axis e, n; cols: x, v
+            for k in range(n):
+                x = x @ F.T + noise[k] @ L.T
+                out[k] = (x[0, 0], x[1, 0], x[0, 1], x[1, 1])
+            self._walk_state = out[-1].copy()
+            t_new = self._walk_t[-1] + dt * np.arange(1, n + 1)
+            self._walk_t = np.concatenate([self._walk_t, t_new])
+            self._walk_xv = np.vstack([self._walk_xv, out])
+
+    def walk_at(self, t_s: float) -> np.ndarray:
+        """``[x_e, x_n, v_e, v_n]`` of the random-walk offset at ``t_s``: the grid interpolated linearly,
+        and its velocity the slope of that interval (so the reported velocity is the path's derivative)."""
+        if self._walk_t[-1] <= t_s:
+            self._extend_walk(t_s + self._WALK_DT_S)
+        k = min(max(int(t_s / self._WALK_DT_S), 0), len(self._walk_t) - 2)
+        f = min(max((t_s - self._walk_t[k]) / self._WALK_DT_S, 0.0), 1.0)
+        a, b = self._walk_xv[k, :2], self._walk_xv[k + 1, :2]
+        return np.concatenate([(1.0 - f) * a + f * b, (b - a) / self._WALK_DT_S])
 
     # ---------------------------------------------------------------- deck motion
     def _responses(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -220,6 +278,9 @@ class ShipMotion:
         """Centre of motion on the track: ``(east, north, heading_rad, speed-east, speed-north)`` and course rate."""
         u = self.cfg.speed_mps
         kind = self.cfg.track
+        if kind == "random_walk":
+            xe, xn, ve, vn = self.walk_at(t_s)
+            return float(self._start[0] + xe), float(self._start[1] + xn), self._heading0, float(ve), float(vn)
         if kind == "waypoints":
             t0, a, d, heading = self._legs[0]
             for leg in self._legs:

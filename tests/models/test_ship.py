@@ -78,3 +78,23 @@ def test_tracks() -> None:
     assert wp.track(75.0)[:3] == pytest.approx((100.0, 50.0, math.pi / 2))
     flat = ShipMotion(dataclasses.replace(ShipConfig(), deck_motion=False), np.random.default_rng(0))
     assert flat.pad_state(33.0).T_E_M.p[2] == pytest.approx(5.0)
+
+
+def test_random_walk_is_deterministic_its_velocity_is_the_path_slope_and_other_tracks_draw_as_before() -> None:
+    import math
+
+    walk = ShipConfig(track="random_walk", speed_mps=0.0, deck_motion=False, walk_std_m=0.5, walk_period_s=4.0)
+    a, b = ShipMotion(walk, np.random.default_rng(7)), ShipMotion(walk, np.random.default_rng(7))
+    t = np.arange(0.0, 130.0, 0.013)  # crosses a 60 s block boundary twice, off the 10 ms grid
+    ta = np.array([a.track(float(x)) for x in t])
+    tb = np.array([b.track(float(x)) for x in reversed(t)])[::-1]  # asked in another order: same path
+    np.testing.assert_array_equal(ta, tb)
+    h = 1e-4  # inside a grid interval the path is linear: its slope is the reported velocity
+    for x in (3.2345, 61.0071, 119.9952):
+        (e0, n0, *_), (e1, n1, *_), v = a.track(x), a.track(x + h), a.track(x)[3:]
+        assert (e1 - e0) / h == pytest.approx(v[0], abs=1e-6) and (n1 - n0) / h == pytest.approx(v[1], abs=1e-6)
+    assert math.hypot(*ta[-1, :2]) < 5 * 0.5  # bounded about the start
+    # the walk draws its own stream after the waves: the wave phases are those of any other track
+    arc = ShipMotion(ShipConfig(), np.random.default_rng(7))
+    walk_waves = ShipMotion(dataclasses.replace(ShipConfig(), track="random_walk"), np.random.default_rng(7))
+    np.testing.assert_array_equal(arc._phase, walk_waves._phase)
