@@ -55,13 +55,15 @@ class RenderedCamera:
         self.log_every = scenario.camera.log_every_n_frames
         self.image_format = scenario.camera.image_format
         self.n_frames = 0
-        self.frame_wall_s: list[float] = []  # render + detect + pose per frame (for benchmarks; never read by the simulation)
+        # render + detect + pose per frame, wall and this thread's CPU (for benchmarks; never read by the simulation)
+        self.frame_wall_s: list[float] = []
+        self.frame_cpu_s: list[float] = []
 
     def frame(
         self, stamp_ns: int, T_E_Q: Transform, omega_Q_radps: np.ndarray, T_E_M: Transform, imu: ImuSample | None
     ) -> tuple[TagDetections, list[CameraInfo | CameraImage]]:
         """The detections of the frame exposed at ``stamp_ns`` (arriving after the latency) and its image records."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         T_Q_C = self.camera.T_Q_C
         T_E_C = T_E_Q @ T_Q_C
         omega_C = T_Q_C.R.T @ np.asarray(omega_Q_radps, dtype=float)
@@ -69,6 +71,7 @@ class RenderedCamera:
         visible = self.occluded is None or not self.occluded(stamp_ns / NS_PER_S)
         image, dets = self.pipeline.process(stamp_ns, T_E_C, T_E_M, omega_C, g_C, tags_visible=visible)
         self.frame_wall_s.append(time.perf_counter() - t0)
+        self.frame_cpu_s.append(time.thread_time() - c0)
         records: list[CameraInfo | CameraImage] = []
         if self.log_every > 0 and self.n_frames % self.log_every == 0:
             records.append(self.camera.to_camera_info(stamp_ns))
