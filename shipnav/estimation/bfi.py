@@ -53,6 +53,7 @@ import bisect
 import math
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 
 from shipnav.config import EkfConfig, Scenario
@@ -64,7 +65,6 @@ from shipnav.estimation.common import (
     TagMeasurement,
     body_to_bfi,
     chi2_gate,
-    cv_process_noise,
     fuse_in_body,
     roll_pitch_from_R,
     tag_in_body,
@@ -144,7 +144,7 @@ class BfiRelativeFilter:
         self.history_ns = int(cfg.history_s * 1e9)
         qh, qv = cfg.relative_accel_noise_std_mps2**2, cfg.relative_vertical_accel_noise_std_mps2**2
         self._psd = np.array([qh, qh, qv])
-        self._q_cache: dict[int, np.ndarray] = {}
+        self._thrust_mode = self.mode == "thrust"
         self._gyro_var = cfg.yaw_rate_noise_std_radps**2
         self._tag_std = cfg.tag_position_std_m
         self._tag_att_std = math.radians(cfg.tag_attitude_std_deg)
@@ -169,7 +169,6 @@ class BfiRelativeFilter:
         self._warned_thrust = False
         # history: [t_ns, kind, payload, x_before, P_before, R_before]
         self._hist: list[list] = []
-        self._F = np.eye(6)
 
     # ---------------------------------------------------------------- inputs
     def process_thrust(self, thrust_N: float) -> None:
@@ -179,9 +178,9 @@ class BfiRelativeFilter:
     def _input(self, R_E_Q: np.ndarray, gyro_Q: np.ndarray, f_Q: np.ndarray, stamp_ns: int) -> tuple[float, np.ndarray, float, float]:
         roll, pitch = roll_pitch_from_R(R_E_Q)
         yaw_rate = yaw_rate_from_gyro(gyro_Q, roll, pitch)
-        R_Qp_Q = R_Qp_Q_from_roll_pitch(roll, pitch)
         if self.mode == "accelerometer":
-            a_in = -(R_Qp_Q @ f_Q)
+            a_in = -(R_Qp_Q_from_roll_pitch(roll, pitch) @ f_Q)
+            a_in[2] += GRAVITY_MPS2
         else:
             thrust = self._thrust_N
             if thrust is None:
@@ -189,8 +188,10 @@ class BfiRelativeFilter:
                 if not self._warned_thrust:
                     self._warned_thrust = True
                     self.events.append(EstimatorEvent(stamp_ns, "ekf.bfi", "warning", "no AttitudeCommand yet: hover thrust assumed"))
-            a_in = -(R_Qp_Q[:, 2] * (thrust / self.mass_kg))
-        a_in[2] += GRAVITY_MPS2
+            # -(R_Qp_Q e_z) u_z / m + g e_z, R_Qp_Q e_z = [sin(theta) cos(phi), -sin(phi), cos(theta) cos(phi)]
+            k = thrust / self.mass_kg
+            cr = math.cos(roll)
+            a_in = np.array([-(math.sin(pitch) * cr * k), -(-math.sin(roll) * k), -(math.cos(pitch) * cr * k) + GRAVITY_MPS2])
         return yaw_rate, a_in, roll, pitch
 
     def process_imu(
@@ -212,8 +213,11 @@ class BfiRelativeFilter:
             return
         dpsi = 0.5 * (last[1] + yaw_rate) * dt
         c, s = math.cos(dpsi), math.sin(dpsi)
-        a1 = np.array([c * a_in[0] - s * a_in[1], s * a_in[0] + c * a_in[1], a_in[2]])  # a_in in the BFI at t0
-        step = (stamp_ns, dpsi, 0.5 * (last[2] + a1), 0.5 * (last[3] + roll), 0.5 * (last[4] + pitch))
+        a0x, a0y, a0z = last[2].tolist()
+        ax, ay, az = a_in.tolist()
+        # the trapezoid of the two inputs, the second one expressed in the BFI at t0
+        a_mid = np.array([0.5 * (a0x + (c * ax - s * ay)), 0.5 * (a0y + (s * ax + c * ay)), 0.5 * (a0z + az)])
+        step = (stamp_ns, dpsi, a_mid, 0.5 * (last[3] + roll), 0.5 * (last[4] + pitch))
         self._append(t0, _STEP, step)
         self._prune(stamp_ns)
 
@@ -222,47 +226,8 @@ class BfiRelativeFilter:
         self, x: np.ndarray, P: np.ndarray, R_pad: np.ndarray, dt: float, dpsi: float, a_in: np.ndarray, roll: float, pitch: float
     ) -> None:
         """In place: one prediction step of paper eq. 24 (see the module docstring)."""
-        if dt <= 0.0:
-            return
-        F = self._F
-        a = a_in
-        if self.mode == "thrust":
-            R_Qp_Q = R_Qp_Q_from_roll_pitch(roll, pitch)
-            v_Q = -(R_Qp_Q.T @ x[3:])
-            mu_abs = self.mu_Q * np.abs(v_Q)
-            drag_Qp = R_Qp_Q @ (-mu_abs * v_Q) / self.mass_kg
-            a = a_in - drag_Qp
-            D = (-2.0 / self.mass_kg) * (R_Qp_Q * mu_abs) @ R_Qp_Q.T  # d a_r / d v
-        RzT = _rz_T(dpsi)
-        p = x[:3] + x[3:] * dt + (0.5 * dt * dt) * a
-        v = x[3:] + a * dt
-        x[:3] = RzT @ p
-        x[3:] = RzT @ v
-        F[:] = 0.0
-        F[:3, :3] = RzT
-        F[3:, 3:] = RzT
-        if self.mode == "thrust":
-            F[:3, 3:] = RzT @ (dt * np.eye(3) + (0.5 * dt * dt) * D)
-            F[3:, 3:] = RzT @ (np.eye(3) + dt * D)
-        else:
-            F[:3, 3:] = RzT * dt
-        P[:] = F @ P @ F.T
-        P += self._q_of(dt)  # white relative acceleration (horizontally isotropic: unchanged by Rz)
-        var_dpsi = self._gyro_var * dt * dt
-        if var_dpsi > 0.0:  # the yaw increment's noise: d x+/d dpsi = -e_z x x+ per block
-            j = np.array([x[1], -x[0], 0.0, x[4], -x[3], 0.0])
-            P += var_dpsi * np.outer(j, j)
-        R_pad[:] = RzT @ R_pad
-
-    def _q_of(self, dt: float) -> np.ndarray:
-        """Discrete process noise for ``dt`` (cached: the IMU period repeats)."""
-        key = round(dt * 1e7)
-        Q = self._q_cache.get(key)
-        if Q is None:
-            Q = cv_process_noise(dt, self._psd)
-            if len(self._q_cache) < 64:
-                self._q_cache[key] = Q
-        return Q
+        if dt > 0.0:
+            _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, self._thrust_mode, self.mu_Q, self.mass_kg, self._psd, self._gyro_var)
 
     def _apply(self, entry: list, x: np.ndarray, P: np.ndarray, R_pad: np.ndarray, t_now: int, gate: bool) -> int:
         """Apply one history entry to ``(x, P, R_pad)`` at time ``t_now``; returns the new time."""
@@ -444,3 +409,71 @@ class BfiRelativeFilter:
     def relative_valid(self, stamp_ns: int) -> bool:
         """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``."""
         return self.initialised and self.last_tag_ns is not None and stamp_ns - self.last_tag_ns <= self.timeout_ns
+
+
+@numba.njit(cache=True)
+def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, mass, psd, gyro_var):  # pragma: no cover - compiled
+    """One prediction step of paper eq. 24 in place (see the module docstring):
+
+    ``p+ = Rz(dpsi)^T (p + v dt + a dt^2 / 2)``, ``v+ = Rz(dpsi)^T (v + a dt)``, ``R_pad+ = Rz(dpsi)^T R_pad``,
+    ``P+ = F P F^T + Q(dt) + var_dpsi j j^T``. In ``"thrust"`` mode ``a = a_in - R_Qp_Q F_d(v_Q) / m``
+    with ``v_Q = -R_Qp_Q^T v`` and ``D = d a / d v = -(2 / m) R_Qp_Q diag(mu |v_Q|) R_Qp_Q^T`` enters
+    ``F = [[Rz^T, Rz^T (dt I + dt^2 / 2 D)], [0, Rz^T (I + dt D)]]``; otherwise ``D = 0``.
+    ``Q`` is the white relative acceleration (``cv_process_noise``; horizontally isotropic, so
+    unchanged by Rz); ``j = [x1, -x0, 0, x4, -x3, 0]`` is ``d x+ / d dpsi`` and
+    ``var_dpsi = gyro_var dt^2`` the yaw increment's noise."""
+    a = np.empty(3)
+    D = np.zeros((3, 3))
+    if thrust_mode:
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        R = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+        f = np.empty(3)
+        mu_abs = np.empty(3)
+        for i in range(3):
+            v_Qi = -(R[0, i] * x[3] + R[1, i] * x[4] + R[2, i] * x[5])
+            mu_abs[i] = mu_Q[i] * abs(v_Qi)
+            f[i] = -mu_abs[i] * v_Qi
+        for i in range(3):
+            a[i] = a_in[i] - (R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2]) / mass
+            for j in range(3):
+                D[i, j] = (-2.0 / mass) * (R[i, 0] * mu_abs[0] * R[j, 0] + R[i, 1] * mu_abs[1] * R[j, 1] + R[i, 2] * mu_abs[2] * R[j, 2])
+    else:
+        for i in range(3):
+            a[i] = a_in[i]
+    c, s = math.cos(dpsi), math.sin(dpsi)
+    h = 0.5 * dt * dt
+    p0 = x[0] + x[3] * dt + h * a[0]
+    p1 = x[1] + x[4] * dt + h * a[1]
+    p2 = x[2] + x[5] * dt + h * a[2]
+    v0 = x[3] + a[0] * dt
+    v1 = x[4] + a[1] * dt
+    v2 = x[5] + a[2] * dt
+    x[0], x[1], x[2] = c * p0 + s * p1, -s * p0 + c * p1, p2
+    x[3], x[4], x[5] = c * v0 + s * v1, -s * v0 + c * v1, v2
+    RzT = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    B = np.empty((3, 3))  # dt I + dt^2/2 D
+    C = np.empty((3, 3))  # I + dt D
+    for i in range(3):
+        for j in range(3):
+            eye = 1.0 if i == j else 0.0
+            B[i, j] = dt * eye + h * D[i, j]
+            C[i, j] = eye + dt * D[i, j]
+    F = np.zeros((6, 6))
+    F[:3, :3] = RzT
+    F[:3, 3:] = RzT @ B
+    F[3:, 3:] = RzT @ C
+    P[:, :] = F @ P @ F.T
+    d3 = dt**3 / 3.0
+    for i in range(3):
+        P[i, i] += d3 * psd[i]
+        P[i, i + 3] += h * psd[i]
+        P[i + 3, i] += h * psd[i]
+        P[i + 3, i + 3] += dt * psd[i]
+    var_dpsi = gyro_var * dt * dt
+    if var_dpsi > 0.0:
+        j = np.array([x[1], -x[0], 0.0, x[4], -x[3], 0.0])
+        for r in range(6):
+            for k in range(6):
+                P[r, k] += var_dpsi * j[r] * j[k]
+    R_pad[:, :] = RzT @ R_pad

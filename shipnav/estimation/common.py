@@ -35,8 +35,6 @@ __all__ = [
 ]
 
 GRAVITY_MPS2 = 9.80665  # standard gravity, as the truth model (shipnav.models.quadrotor)
-_E_X = np.array([1.0, 0.0, 0.0])
-_E_Y = np.array([0.0, 1.0, 0.0])
 
 
 def chi2_gate(probability: float, dof: int) -> float:
@@ -223,7 +221,7 @@ def body_to_bfi(
     """
     R = R_Qp_Q_from_roll_pitch(roll_rad, pitch_rad)
     p_Qp = R @ p_Q
-    j_roll = R @ np.cross(_E_X, p_Q)
-    j_pitch = np.cross(_E_Y, p_Qp)
-    cov = R @ cov_Q @ R.T + attitude_var_rad2[0] * np.outer(j_roll, j_roll) + attitude_var_rad2[1] * np.outer(j_pitch, j_pitch)
+    j_roll = R @ np.array([0.0, -p_Q[2], p_Q[1]])  # e_x x p_Q
+    j_pitch = np.array([p_Qp[2], 0.0, -p_Qp[0]])  # e_y x p_Qp
+    cov = R @ cov_Q @ R.T + attitude_var_rad2[0] * (j_roll[:, None] * j_roll) + attitude_var_rad2[1] * (j_pitch[:, None] * j_pitch)
     return p_Qp, cov

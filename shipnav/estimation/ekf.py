@@ -29,7 +29,8 @@ from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.estimation.bfi import BfiRelativeFilter
 from shipnav.estimation.inertial import QuadInertialFilter, ShipInertialFilter
-from shipnav.frames import Datum, geodetic_to_enu
+from shipnav.frames import Datum
+from shipnav.models.sensors import EnuGeodetic
 from shipnav.records import (
     AttitudeCommand,
     EstimatorEvent,
@@ -59,6 +60,7 @@ class EkfEstimator:
         self.ship = ShipInertialFilter(cfg, scenario.ship_gps)
         self.relative = BfiRelativeFilter.from_scenario(scenario, cfg)
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
+        self._to_enu = EnuGeodetic(self.datum).to_enu
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
@@ -74,7 +76,7 @@ class EkfEstimator:
             if record.detections:
                 self.relative.process_detections(record.stamp_ns, record.detections, self._velocity_prior)
         elif isinstance(record, GpsFix):
-            p_E = geodetic_to_enu(record.lat_deg, record.lon_deg, record.alt_m, self.datum)
+            p_E = self._to_enu(record.lat_deg, record.lon_deg, record.alt_m)
             target = self.quad if record.source is GpsSource.QUAD else self.ship
             target.process_fix(record.stamp_ns, p_E, record.cov_enu_m2)
         elif isinstance(record, GpsVelocity):

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from shipnav.config import EkfConfig, GpsConfig
@@ -53,7 +54,6 @@ class KinematicFilter:
 
     __slots__ = (
         "P",
-        "_F",
         "_gate3",
         "_max_rejects",
         "_psd_acc",
@@ -88,7 +88,6 @@ class KinematicFilter:
         self._gate3 = chi2_gate(gate_probability, 3)
         self._max_rejects = max_rejects
         self._rejects = 0
-        self._F = np.eye(6)
 
     def initialise(self, stamp_ns: int, p_E: np.ndarray, cov_p: np.ndarray, v_E: np.ndarray, cov_v: np.ndarray) -> None:
         self.x[:3] = p_E
@@ -102,21 +101,11 @@ class KinematicFilter:
 
     @staticmethod
     def propagate(
-        x: np.ndarray, P: np.ndarray, dt_s: float, a_E: np.ndarray, psd_acc: np.ndarray, psd_pos: np.ndarray, F: np.ndarray
+        x: np.ndarray, P: np.ndarray, dt_s: float, a_E: np.ndarray, psd_acc: np.ndarray, psd_pos: np.ndarray, F: np.ndarray | None = None
     ) -> None:
-        """In place: ``x <- F x + [a dt^2/2, a dt]``, ``P <- F P F^T + Q``."""
-        if dt_s <= 0.0:
-            return
-        x[:3] += x[3:] * dt_s + 0.5 * dt_s * dt_s * a_E
-        x[3:] += a_E * dt_s
-        F[0, 3] = F[1, 4] = F[2, 5] = dt_s
-        P[:] = F @ P @ F.T
-        d3, d2 = dt_s**3 / 3.0, 0.5 * dt_s * dt_s
-        for i in range(3):
-            P[i, i] += d3 * psd_acc[i] + dt_s * psd_pos[i]
-            P[i, i + 3] += d2 * psd_acc[i]
-            P[i + 3, i] += d2 * psd_acc[i]
-            P[i + 3, i + 3] += dt_s * psd_acc[i]
+        """In place: ``x <- F x + [a dt^2/2, a dt]``, ``P <- F P F^T + Q`` (``F`` is unused, kept for callers)."""
+        if dt_s > 0.0:
+            _propagate_cv(x, P, dt_s, a_E, psd_acc, psd_pos)
 
     def predict(self, stamp_ns: int, a_E: np.ndarray, extra_psd_acc: np.ndarray | None = None) -> None:
         """Propagate to ``stamp_ns`` with acceleration ``a_E`` held over the interval."""
@@ -124,13 +113,15 @@ class KinematicFilter:
         if dt <= 0.0:
             return
         psd = self._psd_acc if extra_psd_acc is None else self._psd_acc + extra_psd_acc
-        self.propagate(self.x, self.P, dt, a_E, psd, self._psd_pos, self._F)
+        _propagate_cv(self.x, self.P, dt, a_E, psd, self._psd_pos)
         self.stamp_ns = stamp_ns
 
     def predicted(self, stamp_ns: int, a_E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x, P)`` at ``stamp_ns`` without changing the filter."""
         x, P = self.x.copy(), self.P.copy()
-        self.propagate(x, P, (stamp_ns - self.stamp_ns) * _NS, a_E, self._psd_acc, self._psd_pos, self._F.copy())
+        dt = (stamp_ns - self.stamp_ns) * _NS
+        if dt > 0.0:
+            _propagate_cv(x, P, dt, a_E, self._psd_acc, self._psd_pos)
         return x, P
 
     def update(self, stamp_ns: int, z: np.ndarray, R: np.ndarray, block: int, kind: str) -> bool:
@@ -139,11 +130,7 @@ class KinematicFilter:
         Joseph form, so the covariance stays symmetric positive definite whatever the gain.
         Returns whether the measurement was accepted.
         """
-        sl = slice(block, block + 3)
-        y = z - self.x[sl]
-        S = self.P[sl, sl] + R
-        S_inv = np.linalg.inv(S)
-        nis = float(y @ S_inv @ y)
+        nis = _gated_update(self.x, self.P, np.asarray(z, dtype=float), np.asarray(R, dtype=float), block, self._gate3)
         if nis > self._gate3:
             self._rejects += 1
             self.events.append(
@@ -153,11 +140,6 @@ class KinematicFilter:
             )
             return False
         self._rejects = 0
-        K = self.P[:, sl] @ S_inv
-        self.x += K @ y
-        IKH = np.eye(6)
-        IKH[:, sl] -= K
-        self.P[:] = IKH @ self.P @ IKH.T + K @ R @ K.T
         return True
 
     @property
@@ -278,3 +260,100 @@ def _late_to_now(kf: KinematicFilter, stamp_ns: int, p_E: np.ndarray, R: np.ndar
     if dt <= 0.0:
         return np.asarray(p_E, dtype=float), R
     return np.asarray(p_E, dtype=float) + kf.x[3:] * dt, R + (dt * dt) * kf.P[3:, 3:]
+
+
+# ---------------------------------------------------------------- compiled kernels
+# The filters run per IMU sample (100 Hz) in two filters and per control tick: as numpy
+# expressions on 3- and 6-vectors they cost tens of microseconds each; compiled, about one.
+
+
+@numba.njit(cache=True)
+def _propagate_cv(x, P, dt, a, psd_acc, psd_pos):  # pragma: no cover - compiled
+    """``x <- F x + [a dt^2/2, a dt]``, ``P <- F P F^T + Q`` with ``F = [[I, dt I], [0, I]]``, written out:
+    ``P_pp += dt (P_pv + P_vp) + dt^2 P_vv``, ``P_pv += dt P_vv``, ``P_vp += dt P_vv``; ``Q`` as
+    :func:`~shipnav.estimation.common.cv_process_noise` plus ``dt psd_pos`` on the position diagonal."""
+    h = 0.5 * dt * dt
+    for i in range(3):
+        x[i] += x[i + 3] * dt + h * a[i]
+        x[i + 3] += a[i] * dt
+    FP = np.empty((6, 6))
+    for j in range(6):
+        for i in range(3):
+            FP[i, j] = P[i, j] + dt * P[i + 3, j]
+            FP[i + 3, j] = P[i + 3, j]
+    for i in range(6):
+        for j in range(3):
+            P[i, j] = FP[i, j] + dt * FP[i, j + 3]
+            P[i, j + 3] = FP[i, j + 3]
+    d3 = dt**3 / 3.0
+    for i in range(3):
+        P[i, i] += d3 * psd_acc[i] + dt * psd_pos[i]
+        P[i, i + 3] += h * psd_acc[i]
+        P[i + 3, i] += h * psd_acc[i]
+        P[i + 3, i + 3] += dt * psd_acc[i]
+
+
+@numba.njit(cache=True)
+def _inv3(S, out):  # pragma: no cover - compiled
+    """Inverse of a 3x3 matrix by its adjugate."""
+    c00 = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
+    c01 = S[1, 2] * S[2, 0] - S[1, 0] * S[2, 2]
+    c02 = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
+    det = S[0, 0] * c00 + S[0, 1] * c01 + S[0, 2] * c02
+    out[0, 0] = c00 / det
+    out[1, 0] = c01 / det
+    out[2, 0] = c02 / det
+    out[0, 1] = (S[0, 2] * S[2, 1] - S[0, 1] * S[2, 2]) / det
+    out[1, 1] = (S[0, 0] * S[2, 2] - S[0, 2] * S[2, 0]) / det
+    out[2, 1] = (S[0, 1] * S[2, 0] - S[0, 0] * S[2, 1]) / det
+    out[0, 2] = (S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]) / det
+    out[1, 2] = (S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]) / det
+    out[2, 2] = (S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]) / det
+
+
+@numba.njit(cache=True)
+def gated_update_block(x, P, z, R, block, gate):  # pragma: no cover - compiled
+    """Kalman update of the 3-block ``x[block:block + 3]`` of an ``n``-state filter with ``z ~ N(x_block, R)``
+    (``H`` selects the block), applied only if the NIS ``y^T S^-1 y <= gate``; returns the NIS.
+
+    ``y = z - H x``, ``S = H P H^T + R``, ``K = P H^T S^-1``, ``x += K y``, and the Joseph form
+    ``P <- (I - K H) P (I - K H)^T + K R K^T``, so the covariance stays symmetric positive definite
+    whatever the gain."""
+    n = x.shape[0]
+    y = np.empty(3)
+    S = np.empty((3, 3))
+    for i in range(3):
+        y[i] = z[i] - x[block + i]
+        for j in range(3):
+            S[i, j] = P[block + i, block + j] + R[i, j]
+    S_inv = np.empty((3, 3))
+    _inv3(S, S_inv)
+    nis = 0.0
+    for i in range(3):
+        for j in range(3):
+            nis += y[i] * S_inv[i, j] * y[j]
+    if nis > gate:
+        return nis
+    K = np.zeros((n, 3))
+    for i in range(n):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += P[i, block + k] * S_inv[k, j]
+            K[i, j] = acc
+    for i in range(n):
+        acc = 0.0
+        for k in range(3):
+            acc += K[i, k] * y[k]
+        x[i] += acc
+    IKH = np.eye(n)
+    for i in range(n):
+        for k in range(3):
+            IKH[i, block + k] -= K[i, k]
+    A = IKH @ P
+    KR = K @ R
+    P[:, :] = A @ IKH.T + KR @ K.T
+    return nis
+
+
+_gated_update = gated_update_block

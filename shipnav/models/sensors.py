@@ -37,6 +37,7 @@ __all__ = ["EnuGeodetic", "GaussMarkov", "GpsSensor", "ImuSensor", "TagSensor", 
 
 _WGS84_A = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
+_WGS84_B = 6356752.31424518  # semi-minor axis (pymap3d's WGS-84)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -103,6 +104,13 @@ class ImuSensor:
         return ImuSample(stamp_ns, gyro, accel, R_rep, self._gyro_cov, self._accel_cov, self._att_cov)
 
 
+def _geodetic_to_ecef(lat_rad: float, lon_rad: float, alt_m: float) -> tuple[float, float, float]:
+    """WGS-84 geodetic -> ECEF, ``N = a^2 / hypot(a cos(lat), b sin(lat))`` (pymap3d's form)."""
+    cl, sl = math.cos(lat_rad), math.sin(lat_rad)
+    n = _WGS84_A * _WGS84_A / math.hypot(_WGS84_A * cl, _WGS84_B * sl)
+    return (n + alt_m) * cl * math.cos(lon_rad), (n + alt_m) * cl * math.sin(lon_rad), (n * (_WGS84_B / _WGS84_A) ** 2 + alt_m) * sl
+
+
 class EnuGeodetic:
     """Fast ENU -> WGS-84 geodetic around one datum (same result as :func:`shipnav.frames.enu_to_geodetic`).
 
@@ -117,6 +125,16 @@ class EnuGeodetic:
         self._x0 = (n + datum.alt_m) * self._cl * self._co
         self._y0 = (n + datum.alt_m) * self._cl * self._so
         self._z0 = (n * (1.0 - _WGS84_E2) + datum.alt_m) * self._sl
+        self._ecef0 = _geodetic_to_ecef(lat, lon, datum.alt_m)
+
+    def to_enu(self, lat_deg: float, lon_deg: float, alt_m: float) -> np.ndarray:
+        """The inverse, WGS-84 geodetic -> ``p_E`` (same result as :func:`shipnav.frames.geodetic_to_enu`,
+        the same closed form as pymap3d: geodetic -> ECEF, difference to the datum rotated into ENU)."""
+        x, y, z = _geodetic_to_ecef(math.radians(lat_deg), math.radians(lon_deg), alt_m)
+        u, v, w = x - self._ecef0[0], y - self._ecef0[1], z - self._ecef0[2]
+        sl, cl, so, co = self._sl, self._cl, self._so, self._co
+        t = co * u + so * v
+        return np.array([-so * u + co * v, -sl * t + cl * w, cl * t + sl * w])
 
     def __call__(self, p_E: np.ndarray) -> tuple[float, float, float]:
         e, n, u = float(p_E[0]), float(p_E[1]), float(p_E[2])

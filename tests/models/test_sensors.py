@@ -59,6 +59,17 @@ def test_fast_geodetic_matches_frames() -> None:
         np.testing.assert_allclose(back, p, atol=1e-6)
 
 
+def test_fast_geodetic_inverse_matches_frames() -> None:
+    f = EnuGeodetic(DATUM)
+    rng = np.random.default_rng(3)
+    for p in rng.normal(0.0, [5000.0, 5000.0, 100.0], size=(200, 3)):
+        lat, lon, alt = f(p)
+        enu = f.to_enu(lat, lon, alt)
+        # ECEF coordinates are ~6.4e6 m: one ulp is ~1e-9 m, so the two closed forms agree to a few of them
+        np.testing.assert_allclose(enu, geodetic_to_enu(lat, lon, alt, DATUM), rtol=0.0, atol=1e-8)
+        np.testing.assert_allclose(enu, p, rtol=0.0, atol=1e-6)
+
+
 def test_gps_fix_velocity_and_outage() -> None:
     cfg = GpsConfig(noise_std_m=(0.0, 0.0), bias_std_m=(0.0, 0.0), velocity=True, velocity_noise_std_mps=0.0, outages_s=((1.0, 2.0),))
     gps = GpsSensor(cfg, GpsSource.SHIP, DATUM, np.random.default_rng(0))
