@@ -47,6 +47,7 @@ import itertools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from shipnav.config import DeckMotionConfig, ShipConfig
@@ -162,6 +163,11 @@ class ShipMotion:
         self._amp_rate = self._amp * w_e
         self._cplx = cplx
         self._cplx_rate = cplx * (1j * w_e)
+        # real and imaginary parts of [motion; rate] for the compiled pose (``pad_state``)
+        both = np.vstack([cplx, self._cplx_rate])
+        self._re = np.ascontiguousarray(both.real)
+        self._im = np.ascontiguousarray(both.imag)
+        self._w_e_c = np.ascontiguousarray(w_e, dtype=float)
         if cfg.track == "random_walk":
             self._walk_rng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
             self._walk_state = np.array([0.0, 0.0, 0.0, 0.0])  # x_e, x_n, v_e, v_n at the end of the grid
@@ -306,27 +312,54 @@ class ShipMotion:
     def pad_state(self, t_s: float) -> ShipTruth:
         """The landing pad's ``T_E_M``, ``v_E_M`` and ``omega_M`` at ``t_s`` (a :class:`ShipTruth`)."""
         e, n, heading, ve, vn = self.track(t_s)
-        (heave, roll, pitch), (heave_d, roll_d, pitch_d) = self.deck_motion(t_s)
-        psi = heading - 0.5 * math.pi
-        cy, sy = math.cos(psi), math.sin(psi)
-        cp, sp = math.cos(pitch), math.sin(pitch)
-        cr, sr = math.cos(roll), math.sin(roll)
-        # R_E_M = Rz(psi) Rx(pitch) Ry(roll); Rzx = Rz Rx
-        zx01, zx02, zx11, zx12 = -sy * cp, sy * sp, cy * cp, -cy * sp
-        R_E_M = np.array(
-            [
-                [cy * cr - zx02 * sr, zx01, cy * sr + zx02 * cr],
-                [sy * cr - zx12 * sr, zx11, sy * sr + zx12 * cr],
-                [-cp * sr, sp, cp * cr],
-            ]
+        R_E_M, p_E_M, v_E_M, omega_M = _pad_kernel(
+            t_s, e, n, heading, ve, vn, self.course_rate(), self._w_e_c, self._re, self._im, self.pad_offset_S
         )
-        lever_E = R_E_M @ self.pad_offset_S
-        # omega_E = psi_dot z + Rz (pitch_dot x) + Rz Rx (roll_dot y)
-        ox = pitch_d * cy + roll_d * zx01
-        oy = pitch_d * sy + roll_d * zx11
-        oz = self.course_rate() + roll_d * sp
-        lx, ly, lz = float(lever_E[0]), float(lever_E[1]), float(lever_E[2])
-        v_E_M = np.array([ve + oy * lz - oz * ly, vn + oz * lx - ox * lz, heave_d + ox * ly - oy * lx])
-        p_E_M = np.array([e + lx, n + ly, heave + lz])
-        stamp = round(t_s * NS_PER_S)
-        return ShipTruth(stamp, Transform(R_E_M, p_E_M), v_E_M, R_E_M.T @ np.array([ox, oy, oz]))
+        return ShipTruth(round(t_s * NS_PER_S), Transform(R_E_M, p_E_M), v_E_M, omega_M)
+
+    def pad_pose(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(R_E_M, p_E_M)`` at ``t_s``: the pose of :meth:`pad_state` alone, without building a record."""
+        e, n, heading, ve, vn = self.track(t_s)
+        R_E_M, p_E_M, _, _ = _pad_kernel(t_s, e, n, heading, ve, vn, self.course_rate(), self._w_e_c, self._re, self._im, self.pad_offset_S)
+        return R_E_M, p_E_M
+
+
+@numba.njit(cache=True)
+def _pad_kernel(t_s, e, n, heading, ve, vn, course_rate, w_e, re, im, off):  # pragma: no cover - compiled
+    """Pad pose, velocity and body rate (see :meth:`ShipMotion.pad_state`).
+
+    Deck motion ``[heave, roll, pitch] = Re(sum_i c_i exp(j w_e,i t))`` and its rate (rows 3-5 of
+    ``re + j im``); ``R_E_M = Rz(psi) Rx(pitch) Ry(roll)`` with ``psi = heading - pi / 2``;
+    ``omega_E = psidot z + Rz (pitchdot x) + Rz Rx (rolldot y)``; ``v_E_M = v_S + omega_E x (R_E_M r)``
+    and ``p_E_M = p_S + [0, 0, heave] + R_E_M r`` for the pad offset r.
+    """
+    d = np.zeros(6)
+    for k in range(w_e.shape[0]):
+        c = math.cos(w_e[k] * t_s)
+        s = math.sin(w_e[k] * t_s)
+        for i in range(6):
+            d[i] += re[i, k] * c - im[i, k] * s
+    heave, roll, pitch = d[0], d[1], d[2]
+    heave_d, roll_d, pitch_d = d[3], d[4], d[5]
+    psi = heading - 0.5 * math.pi
+    cy, sy = math.cos(psi), math.sin(psi)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    # R_E_M = Rz(psi) Rx(pitch) Ry(roll); Rzx = Rz Rx
+    zx01, zx02, zx11, zx12 = -sy * cp, sy * sp, cy * cp, -cy * sp
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = cy * cr - zx02 * sr, zx01, cy * sr + zx02 * cr
+    R[1, 0], R[1, 1], R[1, 2] = sy * cr - zx12 * sr, zx11, sy * sr + zx12 * cr
+    R[2, 0], R[2, 1], R[2, 2] = -cp * sr, sp, cp * cr
+    lx = R[0, 0] * off[0] + R[0, 1] * off[1] + R[0, 2] * off[2]
+    ly = R[1, 0] * off[0] + R[1, 1] * off[1] + R[1, 2] * off[2]
+    lz = R[2, 0] * off[0] + R[2, 1] * off[1] + R[2, 2] * off[2]
+    ox = pitch_d * cy + roll_d * zx01
+    oy = pitch_d * sy + roll_d * zx11
+    oz = course_rate + roll_d * sp
+    v = np.array([ve + oy * lz - oz * ly, vn + oz * lx - ox * lz, heave_d + ox * ly - oy * lx])
+    p = np.array([e + lx, n + ly, heave + lz])
+    omega_M = np.array(
+        [R[0, 0] * ox + R[1, 0] * oy + R[2, 0] * oz, R[0, 1] * ox + R[1, 1] * oy + R[2, 1] * oz, R[0, 2] * ox + R[1, 2] * oy + R[2, 2] * oz]
+    )
+    return R, p, v, omega_M

@@ -107,15 +107,36 @@ class _Stream:
         self.next_step = -(-(self.k * self.period_ns) // self.dt_ns)
 
 
-def _R_from_q(x: np.ndarray) -> np.ndarray:
+@numba.njit(cache=True)
+def _R_from_q(x):  # pragma: no cover - compiled
+    """``R_E_Q`` of the state's attitude quaternion ``q_wxyz``."""
     w, a, b, c = x[S_Q], x[S_Q + 1], x[S_Q + 2], x[S_Q + 3]
-    return np.array(
-        [
-            [1 - 2 * (b * b + c * c), 2 * (a * b - w * c), 2 * (a * c + w * b)],
-            [2 * (a * b + w * c), 1 - 2 * (a * a + c * c), 2 * (b * c - w * a)],
-            [2 * (a * c - w * b), 2 * (b * c + w * a), 1 - 2 * (a * a + b * b)],
-        ]
-    )
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (b * b + c * c), 2 * (a * b - w * c), 2 * (a * c + w * b)
+    R[1, 0], R[1, 1], R[1, 2] = 2 * (a * b + w * c), 1 - 2 * (a * a + c * c), 2 * (b * c - w * a)
+    R[2, 0], R[2, 1], R[2, 2] = 2 * (a * c - w * b), 2 * (b * c + w * a), 1 - 2 * (a * a + b * b)
+    return R
+
+
+@numba.njit(cache=True)
+def _feet_clearance(x, feet_Q, R_E_M, p_E_M, off_S, half_x, half_y):  # pragma: no cover - compiled
+    """Lowest foot height ``z`` in M over the hull footprint (``|x_M + off_x| <= half_x``,
+    ``|y_M + off_y| <= half_y``), +inf when no foot is over the hull.
+
+    ``p_M = R_E_M^T (p_E_Q + R_E_Q f_Q - p_E_M)`` for each foot ``f_Q``.
+    """
+    R = _R_from_q(x)
+    best = math.inf
+    for i in range(feet_Q.shape[0]):
+        d = np.empty(3)
+        for r in range(3):
+            d[r] = R[r, 0] * feet_Q[i, 0] + R[r, 1] * feet_Q[i, 1] + R[r, 2] * feet_Q[i, 2] + x[r] - p_E_M[r]
+        mx = R_E_M[0, 0] * d[0] + R_E_M[1, 0] * d[1] + R_E_M[2, 0] * d[2]
+        my = R_E_M[0, 1] * d[0] + R_E_M[1, 1] * d[1] + R_E_M[2, 1] * d[2]
+        mz = R_E_M[0, 2] * d[0] + R_E_M[1, 2] * d[1] + R_E_M[2, 2] * d[2]
+        if abs(mx + off_S[0]) <= half_x and abs(my + off_S[1]) <= half_y and mz < best:
+            best = mz
+    return best
 
 
 class World:
@@ -195,6 +216,12 @@ class World:
         max_angle = min(float(np.sum(amp[1]) + np.sum(amp[2])), 0.5 * math.pi)
         self._deck_top_m = float(np.sum(amp[0])) + abs(off[2]) + math.hypot(off[0], off[1]) * math.sin(max_angle) + 0.5
         self._hull_half = (0.5 * scenario.ship.deck.ship_beam_m, 0.5 * scenario.ship.deck.ship_length_m)
+        # highest any deck point over the hull can be: the deck plane is z = off_z in S, at height
+        # heave - cos(pitch) sin(roll) x + sin(pitch) y + cos(pitch) cos(roll) off_z, |roll| <= sum of its amplitudes
+        sin_roll = math.sin(min(float(np.sum(amp[1])), 0.5 * math.pi))
+        sin_pitch = math.sin(min(float(np.sum(amp[2])), 0.5 * math.pi))
+        self._hull_top_m = float(np.sum(amp[0])) + abs(off[2]) + self._hull_half[0] * sin_roll + self._hull_half[1] * sin_pitch
+        self._feet_low_m = scenario.touchdown.leg_height_m + q.foot_radius_m  # no foot is lower than this below the CG
         self._hull_radius = math.hypot(*self._hull_half) + q.foot_radius_m
         self._far_until_n = 0
 
@@ -274,7 +301,8 @@ class World:
                 self.dt_s, self._work, self._accel,
             )  # fmt: skip
             self._n += k
-            if clearance < 2.0 * _NEAR_DECK_M + 5.0 and self._check_contact():
+            # the vertical bound first: with every foot above the highest deck point there is no contact
+            if clearance < 2.0 * _NEAR_DECK_M + 5.0 and self._x[S_P + 2] - self._feet_low_m <= self._hull_top_m and self._check_contact():
                 return
 
     def _clearance_bound(self) -> float:
@@ -290,17 +318,16 @@ class World:
             # cannot close (far - 5) m faster than _MAX_CLOSING_MPS: no check needed until then
             self._far_until_n = self._n + int((far - 5.0) / _MAX_CLOSING_MPS / self.dt_s)
             return far
+        # a lower bound of the exact clearance (the feet's height above the highest deck point
+        # over the hull): when it is clear of the near-deck band, the exact value changes nothing
+        vertical = z - self._hull_top_m
+        if vertical > _NEAR_DECK_M:
+            return vertical
         return self._foot_clearance()
 
     def _foot_clearance(self) -> float:
-        ship = self._ship_at(self._n)
-        T_M_E = ship.T_E_M.inverse()
-        p_M = T_M_E @ (self._feet_Q @ _R_from_q(self._x).T + self._x[S_P : S_P + 3])
-        off = self.ship.pad_offset_S
-        over = (np.abs(p_M[:, 0] + off[0]) <= self._hull_half[0]) & (np.abs(p_M[:, 1] + off[1]) <= self._hull_half[1])
-        if not np.any(over):
-            return math.inf
-        return float(np.min(p_M[over, 2]))
+        T_E_M = self._ship_at(self._n).T_E_M
+        return _feet_clearance(self._x, self._feet_Q, T_E_M.R, T_E_M.p, self.ship.pad_offset_S, *self._hull_half)
 
     def _check_contact(self) -> bool:
         clearance = self._foot_clearance()
