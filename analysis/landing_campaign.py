@@ -58,6 +58,9 @@ def main() -> None:
     print(f"scenario {args.scenario}, estimator {args.estimator}, {len(results)} seeds, overrides {sets or 'none'}")
     print(f"  landed {landed}/{len(results)} = {landed / len(results):.0%} (Wilson 95% {lo:.0%}-{hi:.0%})")
     print("  outcomes: " + ", ".join(f"{o} {outcomes.count(o)}" for o in sorted(set(outcomes))))
+    failed = [f"{r['seed']}:{r['outcome']}" for r in results if not r["landed"]]
+    if failed:
+        print("  not landed (seed:outcome): " + " ".join(failed))
     if len(err):
         print(f"  touchdown horizontal error: median {np.median(err):.3f} m, p95 {np.percentile(err, 95):.3f} m; "
               f"vertical speed median {np.median(vz):.2f} m/s")  # fmt: skip
