@@ -405,11 +405,14 @@ class FgoConfig(Section):
 
     lag_s: float = param(3.0, "fixed-lag window", gt=0.0)
     keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)
-    heading_bias_walk_std_dps: float = param(0.05, "random walk of the heading bias, deg/sqrt(s)", gt=0.0)
+    heading_bias_walk_std_dps: float = param(
+        0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s and time constant tau walks ~ s sqrt(2 / tau))", gt=0.0
+    )
     tag_robust_k: float = param(1.345, "Huber threshold of the tag factors", gt=0.0)
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
     heading_bias_prior_std_deg: float = param(30.0, "prior std of the heading bias at start (mean 0)", gt=0.0)
     ship_sideslip_std_mps: float = param(0.3, "prior on the ship's sideways (starboard) velocity at its centre of motion", gt=0.0)
+    ship_heave_rate_std_mps: float = param(1.0, "prior on the pad's vertical (deck-normal) velocity: the deck heaves about a mean", gt=0.0)
     ship_angular_accel_psd: Vec3 = param(
         (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
     )

@@ -129,12 +129,12 @@ class GraphNoise:
             tag_robust_k=fgo.tag_robust_k,
             ship_psd=np.array([*fgo.ship_angular_accel_psd, *fgo.ship_linear_accel_psd]),
             ship_twist_information=ship_twist_information(
-                np.array(scenario.ship.deck.pad_offset_M_m, dtype=float), fgo.ship_sideslip_std_mps
+                np.array(scenario.ship.deck.pad_offset_M_m, dtype=float), fgo.ship_sideslip_std_mps, fgo.ship_heave_rate_std_mps
             ),
         )
 
 
-def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float) -> np.ndarray:
+def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float) -> np.ndarray:
     """Information matrix of the per-keyframe prior on the pad twist ``w = [omega_M, v_M]`` (mean 0).
 
     The ship does not slip sideways at its *centre of motion*, which sits at ``-r`` from the
@@ -142,13 +142,15 @@ def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float) -> np
     prior is ``e = (v_cm)_x = v_x - (omega_y r_z - omega_z r_y) ~ N(0, sigma_slip^2)``, a
     linear function ``a^T w``. (Putting the no-sideslip prior on the pad itself is wrong by
     ``omega_z r_y / U``: 20 m aft of the centre on a 0.3 deg/s arc at 2 m/s that is a 3 deg
-    heading error, which the tags then pass on to the heading bias.) The other terms are
-    weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates about level), yaw rate
-    ``N(0, 0.1^2)``, forward and vertical speed ``N(0, 100^2)``, ``N(0, 10^2)``.
+    heading error, which the tags then pass on to the heading bias.) The pad's vertical
+    velocity ``v_z ~ N(0, sigma_heave^2)``: the deck heaves about a mean, so without tags the
+    graph does not extrapolate the last heave rate for seconds (a WNOA twist alone would).
+    The other terms are weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates
+    about level), yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``.
     """
     r = np.asarray(lever_M_m, dtype=float)
     a = np.array([0.0, -r[2], r[1], 1.0, 0.0, 0.0])
-    weak = np.array([0.05, 0.05, 0.1, np.inf, 100.0, 10.0])
+    weak = np.array([0.05, 0.05, 0.1, np.inf, 100.0, heave_rate_std_mps])
     return np.diag(1.0 / weak**2) + np.outer(a, a) / sideslip_std_mps**2
 
 
