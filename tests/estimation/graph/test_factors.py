@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gtsam
 import numpy as np
 import pytest
@@ -113,3 +115,19 @@ def test_custom_factors_agree_with_their_error_functions() -> None:
         np.testing.assert_allclose(factor.whitenedError(values), e / sigma, atol=1e-12)
         jac = factor.linearize(values).jacobian()[0]
         np.testing.assert_allclose(jac, np.hstack(J) / sigma, atol=1e-9)
+
+
+def test_ship_twist_prior_is_zero_for_a_ship_without_sideslip_at_its_centre() -> None:
+    """Pad 20 m aft / 5 m up of the centre of motion, ship turning at 0.3 deg/s at 2 m/s, rolling: the pad slips, the centre does not."""
+    from shipnav.estimation.graph.model import ship_twist_information
+
+    r = np.array([0.0, -20.0, 5.0])
+    omega = np.array([0.01, 0.02, math.radians(0.3)])
+    v_cm = np.array([0.0, 2.0, 0.0])
+    v_pad = v_cm + np.cross(omega, r)  # rigid body: the pad's velocity, in the (shared) ship axes
+    assert v_pad[0] == pytest.approx(0.1 + 0.105, abs=1e-3)  # 5 * 0.02 from roll, 20 * 0.00524 from the turn
+    info_slip_only = ship_twist_information(r, 0.3, 1.0) - ship_twist_information(r, 1e9, 1.0)
+    w = np.concatenate([omega, v_pad])
+    assert float(w @ info_slip_only @ w) == pytest.approx(0.0, abs=1e-12)
+    w_pad_no_slip = np.concatenate([omega, [0.0, 2.0, 0.0]])  # what a prior on the pad itself would favour
+    assert float(w_pad_no_slip @ info_slip_only @ w_pad_no_slip) == pytest.approx((v_pad[0] / 0.3) ** 2, rel=1e-9)

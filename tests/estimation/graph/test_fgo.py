@@ -53,7 +53,7 @@ def test_fgo_tracks_relative_position_and_heading_bias(nominal) -> None:
     rows = nominal[3]
     late = rows[rows[:, 0] > 20.0]
     assert _rms(late[:, 2]) < 0.08, "relative position RMS (m) after 20 s"
-    assert _rms(late[:, 1]) < 1.5, "heading-bias error RMS (deg) after 20 s"
+    assert _rms(late[:, 1]) < 1.0, "heading-bias error RMS (deg) after 20 s (issue 5 figure: <= 1 deg)"
     assert abs(rows[0, 1]) > 10.0  # it did start 20 deg off
     assert late[:, 4].all()  # relative estimate valid throughout tracking
 
@@ -100,7 +100,8 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 
 
 @pytest.mark.xfail(
-    strict=True, reason="figure not reached: measured ~0.54 m horizontal drift through a 5 s dropout (ship drifts on WNOA+GPS)"
+    strict=True,
+    reason="figure not reached: measured 0.83 m worst horizontal drift through a 5 s dropout (pad on a 20 m lever arm; WNOA+GPS)",
 )
 def test_fgo_dropout_drift(scenario) -> None:
     run = make_run(scenario, seed=3, duration_s=20.0, tag_dropouts_s=((14.0, 19.0),))
