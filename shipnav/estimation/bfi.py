@@ -427,7 +427,10 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
     if thrust_mode:
         cr, sr = math.cos(roll), math.sin(roll)
         cp, sp = math.cos(pitch), math.sin(pitch)
-        R = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+        R = np.empty((3, 3))  # R_Qp_Q = Ry(theta) Rx(phi)
+        R[0, 0], R[0, 1], R[0, 2] = cp, sp * sr, sp * cr
+        R[1, 0], R[1, 1], R[1, 2] = 0.0, cr, -sr
+        R[2, 0], R[2, 1], R[2, 2] = -sp, cp * sr, cp * cr
         f = np.empty(3)
         mu_abs = np.empty(3)
         for i in range(3):
@@ -451,19 +454,32 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
     v2 = x[5] + a[2] * dt
     x[0], x[1], x[2] = c * p0 + s * p1, -s * p0 + c * p1, p2
     x[3], x[4], x[5] = c * v0 + s * v1, -s * v0 + c * v1, v2
-    RzT = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    B = np.empty((3, 3))  # dt I + dt^2/2 D
-    C = np.empty((3, 3))  # I + dt D
-    for i in range(3):
-        for j in range(3):
-            eye = 1.0 if i == j else 0.0
-            B[i, j] = dt * eye + h * D[i, j]
-            C[i, j] = eye + dt * D[i, j]
+    # F = [[Rz^T, Rz^T B], [0, Rz^T C]], B = dt I + dt^2/2 D, C = I + dt D; Rz^T rows: [c, s, 0], [-s, c, 0], [0, 0, 1]
     F = np.zeros((6, 6))
-    F[:3, :3] = RzT
-    F[:3, 3:] = RzT @ B
-    F[3:, 3:] = RzT @ C
-    P[:, :] = F @ P @ F.T
+    F[0, 0], F[0, 1], F[1, 0], F[1, 1], F[2, 2] = c, s, -s, c, 1.0
+    for j in range(3):
+        b0 = dt * (1.0 if j == 0 else 0.0) + h * D[0, j]
+        b1 = dt * (1.0 if j == 1 else 0.0) + h * D[1, j]
+        b2 = dt * (1.0 if j == 2 else 0.0) + h * D[2, j]
+        c0 = (1.0 if j == 0 else 0.0) + dt * D[0, j]
+        c1 = (1.0 if j == 1 else 0.0) + dt * D[1, j]
+        c2 = (1.0 if j == 2 else 0.0) + dt * D[2, j]
+        F[0, 3 + j], F[1, 3 + j], F[2, 3 + j] = c * b0 + s * b1, -s * b0 + c * b1, b2
+        F[3, 3 + j], F[4, 3 + j], F[5, 3 + j] = c * c0 + s * c1, -s * c0 + c * c1, c2
+    FP = np.zeros((6, 6))
+    for i in range(6):
+        for k in range(6):
+            f = F[i, k]
+            if f != 0.0:
+                for j in range(6):
+                    FP[i, j] += f * P[k, j]
+    for i in range(6):
+        for j in range(i, 6):
+            acc = 0.0
+            for k in range(6):
+                acc += FP[i, k] * F[j, k]
+            P[i, j] = acc
+            P[j, i] = acc
     d3 = dt**3 / 3.0
     for i in range(3):
         P[i, i] += d3 * psd[i]
@@ -472,8 +488,11 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
         P[i + 3, i + 3] += dt * psd[i]
     var_dpsi = gyro_var * dt * dt
     if var_dpsi > 0.0:
-        j = np.array([x[1], -x[0], 0.0, x[4], -x[3], 0.0])
+        j6 = (x[1], -x[0], 0.0, x[4], -x[3], 0.0)
         for r in range(6):
             for k in range(6):
-                P[r, k] += var_dpsi * j[r] * j[k]
-    R_pad[:, :] = RzT @ R_pad
+                P[r, k] += var_dpsi * j6[r] * j6[k]
+    for j in range(3):
+        r0, r1 = R_pad[0, j], R_pad[1, j]
+        R_pad[0, j] = c * r0 + s * r1
+        R_pad[1, j] = -s * r0 + c * r1

@@ -25,10 +25,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from shipnav.config import GpsConfig, ImuConfig, TagConfig
-from shipnav.frames import Datum, R_from_euler_zyx, Transform, euler_zyx_from_R, so3_exp
+from shipnav.frames import Datum, Transform, so3_exp
 from shipnav.models.camera import Camera
 from shipnav.models.quadrotor import GRAVITY_MPS2
 from shipnav.records import NS_PER_S, GpsFix, GpsSource, GpsVelocity, ImuSample, TagDetection, TagDetections
@@ -96,11 +97,10 @@ class ImuSensor:
         """One sample from the truth at ``stamp_ns``; ``dt_s`` since the previous one (bias walk)."""
         self._heading_gm.step(dt_s)
         n = self._noise * self._rng.standard_normal(9)
-        gyro = omega_Q + self.gyro_bias_Q_radps + n[0:3]
-        f_E = np.array([accel_E[0], accel_E[1], accel_E[2] + GRAVITY_MPS2])
-        accel = R_E_Q.T @ f_E + self.accel_bias_Q_mps2 + n[3:6]
-        roll, pitch, yaw = euler_zyx_from_R(R_E_Q)
-        R_rep = R_from_euler_zyx(roll + n[6], pitch + n[7], yaw + self.heading_bias_rad + n[8])
+        gyro, accel, R_rep = _imu_outputs(
+            np.asarray(R_E_Q, dtype=float), np.asarray(omega_Q, dtype=float), np.asarray(accel_E, dtype=float),
+            self.gyro_bias_Q_radps, self.accel_bias_Q_mps2, n, self.heading_bias_rad,
+        )  # fmt: skip
         return ImuSample(stamp_ns, gyro, accel, R_rep, self._gyro_cov, self._accel_cov, self._att_cov)
 
 
@@ -109,6 +109,31 @@ def _geodetic_to_ecef(lat_rad: float, lon_rad: float, alt_m: float) -> tuple[flo
     cl, sl = math.cos(lat_rad), math.sin(lat_rad)
     n = _WGS84_A * _WGS84_A / math.hypot(_WGS84_A * cl, _WGS84_B * sl)
     return (n + alt_m) * cl * math.cos(lon_rad), (n + alt_m) * cl * math.sin(lon_rad), (n * (_WGS84_B / _WGS84_A) ** 2 + alt_m) * sl
+
+
+@numba.njit(cache=True)
+def _imu_outputs(R_E_Q, omega_Q, accel_E, gyro_bias, accel_bias, n, heading_bias):  # pragma: no cover - compiled
+    """``gyro = omega_Q + b_g + eps``, ``accel = R_E_Q^T (Pddot_E - g_vec) + b_a + eps``,
+    ``R_rep = R_zyx(phi + eps_phi, theta + eps_theta, psi + b_psi + eps_psi)`` (module docstring)."""
+    gyro = np.empty(3)
+    accel = np.empty(3)
+    fx, fy, fz = accel_E[0], accel_E[1], accel_E[2] + GRAVITY_MPS2
+    for i in range(3):
+        gyro[i] = omega_Q[i] + gyro_bias[i] + n[i]
+        accel[i] = (R_E_Q[0, i] * fx + R_E_Q[1, i] * fy + R_E_Q[2, i] * fz) + accel_bias[i] + n[3 + i]
+    # ZYX angles of R_E_Q (frames.euler_zyx_from_R), then frames.R_from_euler_zyx of the reported ones
+    pitch = -math.asin(max(-1.0, min(1.0, R_E_Q[2, 0])))
+    roll = math.atan2(R_E_Q[2, 1], R_E_Q[2, 2])
+    yaw = math.atan2(R_E_Q[1, 0], R_E_Q[0, 0])
+    r, p, y = roll + n[6], pitch + n[7], yaw + heading_bias + n[8]
+    cr, sr = math.cos(r), math.sin(r)
+    cp, sp = math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    R[1, 0], R[1, 1], R[1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    R[2, 0], R[2, 1], R[2, 2] = -sp, cp * sr, cp * cr
+    return gyro, accel, R
 
 
 class EnuGeodetic:

@@ -38,12 +38,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-from scipy.special import gammainc
 
 from shipnav.config import WindConfig
 
-__all__ = ["DrydenGusts", "DrydenParams", "dryden_params", "second_order_transition"]
+__all__ = ["DrydenGusts", "DrydenParams", "dryden_params", "regularized_gamma_123", "second_order_transition"]
 
 FT = 0.3048
 MIN_ALTITUDE_M = 10.0 * FT
@@ -69,18 +69,45 @@ def dryden_params(altitude_m: float, wind_at_6m_mps: float, turbulence_scale: fl
     return DrydenParams((sigma_uv, sigma_uv, sigma_w), (length_uv, length_uv, h_ft * FT))
 
 
-def second_order_transition(h: float) -> tuple[float, float, float, float, float, float, float]:
+@numba.njit(cache=True)
+def regularized_gamma_123(x: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """The regularised lower incomplete gamma ``P(a, x)`` for ``a = 1, 2, 3`` (scipy's ``gammainc``), ``x >= 0``.
+
+    ``P(a, x) = exp(-x) sum_{k >= a} x^k / k!``: summed as a series for ``x <= 5`` (every term
+    positive, no cancellation: the small-``h`` steps of the gust filter need ``P(3, x) ~ x^3 / 6``
+    to full precision), otherwise ``1 - exp(-x) sum_{k < a} x^k / k!``.
+    """
+    if x <= 0.0:
+        return 0.0, 0.0, 0.0
+    e = math.exp(-x)
+    if x > 5.0:
+        return -math.expm1(-x), 1.0 - e * (1.0 + x), 1.0 - e * (1.0 + x + 0.5 * x * x)
+    term = x * x * x / 6.0  # x^k / k! from k = 3
+    tail = 0.0
+    k = 3
+    while term > 1e-17 * tail or tail == 0.0:
+        tail += term
+        k += 1
+        term *= x / k
+    p3 = e * tail
+    p2 = p3 + e * 0.5 * x * x
+    p1 = -math.expm1(-x)
+    return p1, p2, p3
+
+
+@numba.njit(cache=True)
+def second_order_transition(h: float) -> tuple[float, float, float, float, float, float, float]:  # pragma: no cover - compiled
     """``Phi(h)`` (row-major 4 values) and the Cholesky factor ``(l11, l21, l22)`` of ``Qd(h)``."""
     e = math.exp(-h)
     phi = (e * (1.0 + h), e * h, -e * h, e * (1.0 - h))
     # I_n(h) = int_0^h s^n exp(-2 s) ds = n! / 2^(n+1) * P(n + 1, 2 h)
-    p0, p1, p2 = gammainc((1.0, 2.0, 3.0), 2.0 * h)
+    p0, p1, p2 = regularized_gamma_123(2.0 * h)
     i0, i1, i2 = 0.5 * p0, 0.25 * p1, 0.25 * p2
     q11, q12, q22 = 4.0 * i2, 4.0 * (i1 - i2), 4.0 * (i0 - 2.0 * i1 + i2)
     l11 = math.sqrt(max(q11, 0.0))
     l21 = q12 / l11 if l11 > 0.0 else 0.0
     l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
-    return (*phi, l11, l21, l22)  # type: ignore[return-value]
+    return phi[0], phi[1], phi[2], phi[3], l11, l21, l22
 
 
 class DrydenGusts:

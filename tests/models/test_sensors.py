@@ -52,6 +52,26 @@ def test_imu_noise_levels() -> None:
     assert np.mean(rpy[:, 2]) == pytest.approx(math.radians(20.0), abs=0.002)
 
 
+def test_imu_sample_is_the_model_equations() -> None:
+    """The compiled sample against the module docstring's equations written with frames' functions,
+    drawing the same noise from a twin generator."""
+    cfg = ImuConfig(heading_bias_deg=15.0)
+    imu, twin = ImuSensor(cfg, np.random.default_rng(5)), ImuSensor(cfg, np.random.default_rng(5))
+    rng = np.random.default_rng(6)
+    for k in range(50):
+        R = R_from_euler_zyx(*rng.uniform(-0.6, 0.6, 2), rng.uniform(-math.pi, math.pi))
+        omega, acc = rng.normal(size=3), rng.normal(size=3)
+        s = imu.sample(k, 0.01, R, omega, acc)
+        twin._heading_gm.step(0.01)
+        n = twin._noise * twin._rng.standard_normal(9)
+        roll, pitch, yaw = euler_zyx_from_R(R)
+        np.testing.assert_allclose(s.gyro_Q_radps, omega + twin.gyro_bias_Q_radps + n[:3], rtol=0.0, atol=1e-15)
+        f = R.T @ (acc + np.array([0.0, 0.0, GRAVITY_MPS2])) + twin.accel_bias_Q_mps2 + n[3:6]
+        np.testing.assert_allclose(s.specific_force_Q_mps2, f, rtol=0.0, atol=1e-14)
+        R_rep = R_from_euler_zyx(roll + n[6], pitch + n[7], yaw + twin.heading_bias_rad + n[8])
+        np.testing.assert_allclose(s.R_E_Q_reported, R_rep, rtol=0.0, atol=1e-15)
+
+
 def test_fast_geodetic_matches_frames() -> None:
     f = EnuGeodetic(DATUM)
     for p in ([0.0, 0.0, 0.0], [1234.5, -987.0, 30.0], [-20000.0, 15000.0, 500.0]):

@@ -70,3 +70,23 @@ def test_u_axis_is_along_the_mean_wind() -> None:
     np.testing.assert_allclose(gusts.gust_E((1.0, 0.0, 0.0)), [0.6, -0.8, 0.0], atol=1e-12)
     np.testing.assert_allclose(gusts.gust_E((0.0, 1.0, 0.0)), [0.8, 0.6, 0.0], atol=1e-12)
     assert gusts.w20_mps == pytest.approx(math.sqrt(25.04))
+
+
+def test_regularized_gamma_matches_the_closed_form_to_an_ulp() -> None:
+    """P(a, x) for a = 1, 2, 3 against ``1 - exp(-x) sum_{k < a} x^k / k!`` in 60-digit decimals,
+    and against scipy's gammainc (which is itself good to ~1e-14 at tiny x)."""
+    from decimal import Decimal, getcontext
+
+    from scipy.special import gammainc
+
+    from shipnav.models.wind import regularized_gamma_123
+
+    getcontext().prec = 60
+    for x in np.geomspace(1e-8, 40.0, 400):
+        X = Decimal(float(x))
+        e = (-X).exp()
+        exact = np.array([float(1 - e), float(1 - e * (1 + X)), float(1 - e * (1 + X + X * X / 2))])
+        got = np.array(regularized_gamma_123(float(x)))
+        np.testing.assert_allclose(got, exact, rtol=2e-15, atol=0.0)
+        np.testing.assert_allclose(got, gammainc((1.0, 2.0, 3.0), x), rtol=3e-14, atol=0.0)
+    assert regularized_gamma_123(0.0) == (0.0, 0.0, 0.0)
