@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from shipnav.config import CameraConfig
@@ -88,8 +89,21 @@ class Camera:
     def in_view(self, p_C: np.ndarray, margin_px: float = 0.0) -> np.ndarray | bool:
         """Whether points in C are in front of the camera and inside the image (minus ``margin_px``)."""
         p = np.asarray(p_C, dtype=float)
-        front = p[..., 2] > 1e-6
-        uv = self.project(np.where(front[..., None], p, 1.0))
         lo, hi_u, hi_v = -0.5 + margin_px, self.width_px - 0.5 - margin_px, self.height_px - 0.5 - margin_px
-        inside = front & (uv[..., 0] >= lo) & (uv[..., 0] <= hi_u) & (uv[..., 1] >= lo) & (uv[..., 1] <= hi_v)
+        inside = _in_image(np.ascontiguousarray(p.reshape(-1, 3)), self.K, lo, hi_u, hi_v).reshape(p.shape[:-1])
         return bool(inside) if inside.ndim == 0 else inside
+
+
+@numba.njit(cache=True)
+def _in_image(p, K, lo, hi_u, hi_v):  # pragma: no cover - compiled
+    """Per point of ``p`` (N, 3) in C: in front (``z > 1e-6``) and its pixel ``K p / (K p)_z`` inside
+    ``[lo, hi_u] x [lo, hi_v]``."""
+    out = np.zeros(p.shape[0], dtype=np.bool_)
+    for i in range(p.shape[0]):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        if z > 1e-6:
+            w = x * K[2, 0] + y * K[2, 1] + z * K[2, 2]
+            u = (x * K[0, 0] + y * K[0, 1] + z * K[0, 2]) / w
+            v = (x * K[1, 0] + y * K[1, 1] + z * K[1, 2]) / w
+            out[i] = lo <= u <= hi_u and lo <= v <= hi_v
+    return out

@@ -136,6 +136,45 @@ def _imu_outputs(R_E_Q, omega_Q, accel_E, gyro_bias, accel_bias, n, heading_bias
     return gyro, accel, R
 
 
+@numba.njit(cache=True)
+def _tag_image(R, p, corners, K, half_size):  # pragma: no cover - compiled
+    """A tag at ``T_C_tag = (R, p)`` in the image: its corners' and centre's pixels (pinhole ``K``, as
+    :meth:`~shipnav.models.camera.Camera.project`), the AprilTag library's homography
+    ``H ~ K [h r1, -h r2, p]`` (tag coordinates in [-1, 1], y down the tag; ``H[2, 2] = 1``) and
+    the mean side length in pixels."""
+    n = corners.shape[0]
+    px = np.empty((n, 2))
+    for i in range(n):
+        c = np.empty(3)
+        for r in range(3):
+            c[r] = corners[i, 0] * R[r, 0] + corners[i, 1] * R[r, 1] + corners[i, 2] * R[r, 2] + p[r]
+        w = c[0] * K[2, 0] + c[1] * K[2, 1] + c[2] * K[2, 2]
+        px[i, 0] = (c[0] * K[0, 0] + c[1] * K[0, 1] + c[2] * K[0, 2]) / w
+        px[i, 1] = (c[0] * K[1, 0] + c[1] * K[1, 1] + c[2] * K[1, 2]) / w
+    w = p[0] * K[2, 0] + p[1] * K[2, 1] + p[2] * K[2, 2]
+    center = np.empty(2)
+    center[0] = (p[0] * K[0, 0] + p[1] * K[0, 1] + p[2] * K[0, 2]) / w
+    center[1] = (p[0] * K[1, 0] + p[1] * K[1, 1] + p[2] * K[1, 2]) / w
+    M = np.empty((3, 3))
+    for r in range(3):
+        M[r, 0] = R[r, 0] * half_size
+        M[r, 1] = -R[r, 1] * half_size
+        M[r, 2] = p[r]
+    H = np.empty((3, 3))
+    for r in range(3):
+        for c2 in range(3):
+            H[r, c2] = K[r, 0] * M[0, c2] + K[r, 1] * M[1, c2] + K[r, 2] * M[2, c2]
+    H22 = H[2, 2]
+    for r in range(3):
+        for c2 in range(3):
+            H[r, c2] /= H22
+    side = 0.0
+    for i in range(n):
+        j = (i + 1) % n
+        side += math.hypot(px[j, 0] - px[i, 0], px[j, 1] - px[i, 1])
+    return px, center, H, side / n
+
+
 class EnuGeodetic:
     """Fast ENU -> WGS-84 geodetic around one datum (same result as :func:`shipnav.frames.enu_to_geodetic`).
 
@@ -241,7 +280,8 @@ class TagSensor:
 
     def visible(self, T_C_tag: Transform, size_m: float, corners_tag: np.ndarray) -> bool:
         """Geometric visibility of one tag (all corners in the image, range, obliqueness)."""
-        if float(np.linalg.norm(T_C_tag.p)) > self.cfg.range_per_size * size_m:
+        x, y, z = T_C_tag.p.tolist()
+        if math.sqrt(x * x + y * y + z * z) > self.cfg.range_per_size * size_m:
             return False
         if -float(T_C_tag.R[2, 2]) < self._cos_off_axis:
             return False
@@ -264,13 +304,6 @@ class TagSensor:
         return TagDetections(stamp_ns, stamp_ns + self.latency_ns, tuple(found))
 
     def _detection(self, tag_id: int, size: float, corners: np.ndarray, T: Transform) -> TagDetection:
-        K = self.camera.K
-        corners_px = self.camera.project(T @ corners)
-        center_px = self.camera.project(T.p)
-        # homography of the AprilTag library: tag coords (x, y) in [-1, 1], y down the tag
-        h = 0.5 * size
-        H = K @ np.column_stack([T.R[:, 0] * h, -T.R[:, 1] * h, T.p])
-        H = H / H[2, 2]
-        side_px = float(np.mean(np.linalg.norm(np.roll(corners_px, -1, axis=0) - corners_px, axis=1)))
+        corners_px, center_px, H, side_px = _tag_image(T.R, T.p, corners, self.camera.K, 0.5 * size)
         margin = min(250.0, 4.0 * side_px)  # grows with the tag's size in pixels, like the real detector's
         return TagDetection(self.cfg.family, tag_id, corners_px, margin, 0, T, center_px, H)
