@@ -355,8 +355,10 @@ class MissionConfig(Section):
     descent_footprint_fraction: float = param(
         0.4, "above the final height, pause descending while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
     )
-    final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck below the final height (blind: the tags leave the view)", gt=0.0)
+    final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck below the final height (blind)", gt=0.0)
     touchdown_timing: bool = param(True, "commit to the final descent only while the deck is not rising fast (estimated deck heave)")
+    max_height_std_m: float = param(0.1, "above the final height, climb back while the relative height std exceeds this (tag lost)", gt=0.0)
+    max_blind_s: float = param(5.0, "abort (climb, retry) if the committed final descent has not touched down after this long", gt=0.0)
     max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
     search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
     search_period_s: float = param(20.0, "period of one search circle", gt=0.0)
@@ -406,7 +408,7 @@ class FgoConfig(Section):
     lag_s: float = param(3.0, "fixed-lag window", gt=0.0)
     keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)
     heading_bias_walk_std_dps: float = param(
-        0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s and time constant tau walks ~ s sqrt(2 / tau))", gt=0.0
+        0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
     tag_robust_k: float = param(1.345, "Huber threshold of the tag factors", gt=0.0)
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)

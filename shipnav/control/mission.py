@@ -7,7 +7,8 @@ the ship estimate), C (relative tracking and descent in BFI). Switching rules:
   rendezvous drops below ``min_time_to_rendezvous_s``;
 - B -> C when the estimator reports a valid relative estimate (a tag was seen);
 - C -> B when the relative estimate has been invalid for the tag-loss timeout (the
-  estimator keeps propagating meanwhile: the paper's coast-then-revert rule);
+  estimator keeps propagating meanwhile: the paper's coast-then-revert rule), except in the
+  committed final descent, where the tags leave the view by design;
 - TRACK -> DESCEND while the horizontal relative error is below ``descent_threshold_m``
   (descent pauses above twice that, except in the final half metre);
 - any -> ABORT when the deck is out of reach (no tag within ``acquire_timeout_s`` of
@@ -86,7 +87,8 @@ class Mission:
         self.held = AttitudeCommand(0, 0.0, 0.0, 0.0, self.mass * 9.81)
         self.abort_target_m = m.acquisition_altitude_m + m.abort_climb_m
         self.started = False
-        self.committed = False  # touchdown timing: the final descent has begun
+        self.committed = False  # the final, blind descent has begun (at committed_ns)
+        self.committed_ns = 0
         cam = scenario.camera
         self.tan_half_vfov = (cam.height_px / cam.width_px) * math.tan(math.radians(cam.hfov_deg) / 2)
 
@@ -109,6 +111,7 @@ class Mission:
             self.inertial.pid.seed(I_E if seeding else np.zeros(2))
         if phase == Phase.DESCEND and old != Phase.DESCEND:
             self.height_d_m = self._height(est)[0]
+        if phase != old:
             self.committed = False
         if phase == Phase.ACQUIRE and old != Phase.ACQUIRE:
             self.height_d_m = self.cfg_mission.acquisition_altitude_m
@@ -118,7 +121,7 @@ class Mission:
 
     def _height(self, est: NavEstimate) -> tuple[float, float]:
         """Height above the deck and climb rate relative to it: from the tag in stage C, else GPS."""
-        if est.relative_valid:
+        if est.relative_valid or self.committed:  # committed: the coasting relative estimate beats GPS
             return -float(est.p_Qp_M[2]), -float(est.v_Qp_M[2])
         return float(est.p_E_Q[2] - est.p_E_S[2]), float(est.v_E_Q[2] - est.v_E_S[2])
 
@@ -153,11 +156,13 @@ class Mission:
             elif in_phase_s > m.acquire_timeout_s:
                 new = (Phase.ABORT, f"no tag within {m.acquire_timeout_s:g} s")
         elif self.phase in (Phase.TRACK, Phase.DESCEND):
-            if not est.relative_valid:
+            if not est.relative_valid and not self.committed:  # the last metre is blind by design
                 new = (Phase.ACQUIRE, "tag lost")
             elif self.phase == Phase.TRACK and horizontal_error < m.descent_threshold_m:
                 new = (Phase.DESCEND, f"relative error {horizontal_error:.2f} m")
-            elif self.phase == Phase.DESCEND and height < 1.0 and horizontal_error > self.scn.touchdown.pad_radius_m:
+            elif self.phase == Phase.DESCEND and self.committed and t_ns - self.committed_ns > int(m.max_blind_s * NS):
+                new = (Phase.ABORT, f"no touchdown {m.max_blind_s:g} s into the final descent")
+            elif self.phase == Phase.DESCEND and est.relative_valid and height < 1.0 and horizontal_error > self.scn.touchdown.pad_radius_m:
                 new = (Phase.ABORT, f"pad {horizontal_error:.2f} m off at {height:.2f} m")
         elif self.phase == Phase.ABORT and height > self.abort_target_m - 0.5:
             self.retries += 1
@@ -194,10 +199,15 @@ class Mission:
         if height > m.final_descent_height_m:
             allowed = m.descent_footprint_fraction * height * self.tan_half_vfov
             return horizontal_error > min(2 * m.descent_threshold_m, max(allowed, 0.05))
-        if self.committed or not m.touchdown_timing:
+        if self.committed:
+            return False
+        if not m.touchdown_timing:
+            self.committed, self.committed_ns = True, est.stamp_ns
             return False
         deck_climb = float(est.v_E_Q[2] + est.v_Qp_M[2])
         self.committed = deck_climb <= m.max_deck_rise_mps
+        if self.committed:
+            self.committed_ns = est.stamp_ns
         return not self.committed
 
     def _control(self, t_ns: int, est: NavEstimate, height: float, climb: float, dt: float) -> AttitudeCommand:
@@ -233,7 +243,11 @@ class Mission:
                 e_E = Rbar(psi).T @ est.p_Qp_M[:2]
                 u = self.relative_inertial.update(e_E, est.v_E_S[:2] - est.v_E_Q[:2], psi, u_f, dt)
             horizontal_error = float(np.hypot(*est.p_Qp_M[:2]))
-            if self.phase == Phase.DESCEND:
+            if self.phase == Phase.DESCEND and not self.committed and math.sqrt(max(est.cov_relative[2, 2], 0.0)) > m.max_height_std_m:
+                # tag lost low over a heaving deck: back off upwards until it is seen again
+                self.height_d_m = max(self.height_d_m, height) + m.descent_rate_mps * dt
+                climb_d = m.descent_rate_mps
+            elif self.phase == Phase.DESCEND:
                 pause = self._hold_descent(est, height, horizontal_error)
                 if not pause:
                     rate = m.final_descent_rate_mps if height <= m.final_descent_height_m else m.descent_rate_mps
