@@ -139,3 +139,27 @@ def test_descent_holds_while_the_pad_is_off_centre_for_the_footprint():
     m2 = _descending(3.0)
     m2.update(NS, _nav_deck(1.0, 3.0, 0.0, rel_xy=(min(2 * 0.3, 1.5 * off / 0.9), 0.0)))
     assert m2.height_d_m == 3.0
+
+
+def test_committed_final_descent_ignores_tag_loss_and_aborts_if_it_lasts():
+    m = _descending(0.9)
+    m.update(NS, _nav_deck(1.0, 0.9, -0.2))
+    assert m.committed
+    lost = dataclasses.replace(_nav_deck(1.5, 0.7, 0.0), relative_valid=False)
+    m.update(NS + NS // 2, lost)
+    assert m.phase == Phase.DESCEND  # blind by design: no revert to acquisition
+    late = dataclasses.replace(lost, stamp_ns=NS + int((m.cfg_mission.max_blind_s + 0.1) * NS))
+    status = m.update(late.stamp_ns, late)
+    assert m.phase == Phase.ABORT and "final descent" in status.phase_change.detail
+
+
+def test_descent_backs_off_upwards_while_the_relative_height_is_uncertain():
+    m = _descending(2.0)
+    uncertain = _nav_deck(1.0, 2.0, 0.0)
+    cov = np.zeros((6, 6))
+    cov[2, 2] = (2 * m.cfg_mission.max_height_std_m) ** 2
+    m.update(NS, dataclasses.replace(uncertain, cov_relative=cov))
+    assert m.height_d_m > 2.0
+    certain = _descending(2.0)
+    certain.update(NS, uncertain)
+    assert certain.height_d_m < 2.0
