@@ -70,6 +70,7 @@ from shipnav.estimation.common import (
     tag_in_body,
     yaw_rate_from_gyro,
 )
+from shipnav.estimation.inertial import gated_update_block
 from shipnav.frames import Transform
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, TagDetection
@@ -268,13 +269,7 @@ class BfiRelativeFilter:
                 frame.fused = self._fused(frame, kept)
                 frame.accepted = len(kept)
             z, R, R_Qp_M = frame.fused
-            y = z - x[:3]
-            S_inv = np.linalg.inv(P[:3, :3] + R)
-            K = P[:, :3] @ S_inv
-            x += K @ y
-            IKH = np.eye(6)
-            IKH[:, :3] -= K
-            P[:] = IKH @ P @ IKH.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
+            gated_update_block(x, P, z, R, 0, math.inf)  # H = [I 0], Joseph form: stays symmetric positive definite
             R_pad[:] = R_Qp_M
             return entry[0]
         return entry[0]

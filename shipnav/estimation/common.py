@@ -124,23 +124,38 @@ class AttitudeBuffer:
     def interpolate(self, stamp_ns: int) -> tuple[float, float, float] | None:
         """Linear interpolation of (roll, pitch, yaw) at ``stamp_ns``; held at the ends of the
         buffer up to one sample interval; None when ``stamp_ns`` is outside what it holds."""
-        if self._n == 0:
+        n = self._n
+        if n == 0:
             return None
         cap = len(self._stamp)
-        idx = [(self._next - self._n + k) % cap for k in range(self._n)]
-        stamps = self._stamp[idx]
-        j = int(np.searchsorted(stamps, stamp_ns, side="right"))
+        first = (self._next - n) % cap
+        # the ring in time order is stamp[first:first + n] (wrapped): search the older and newer runs
+        if first + n <= cap:
+            j = int(np.searchsorted(self._stamp[first : first + n], stamp_ns, side="right"))
+        else:
+            split = cap - first  # samples in the older run stamp[first:]
+            if stamp_ns >= self._stamp[0]:
+                j = split + int(np.searchsorted(self._stamp[: n - split], stamp_ns, side="right"))
+            else:
+                j = int(np.searchsorted(self._stamp[first:], stamp_ns, side="right"))
+
+        def at(k: int) -> int:  # ring index of the k-th oldest sample
+            return (first + k) % cap
+
+        stamps = self._stamp
         if j == 0:
-            slack = stamps[1] - stamps[0] if self._n > 1 else 0
-            if stamps[0] - stamp_ns > slack:
+            i0 = at(0)
+            slack = stamps[at(1)] - stamps[i0] if n > 1 else 0
+            if stamps[i0] - stamp_ns > slack:
                 return None
-            return float(self._roll[idx[0]]), float(self._pitch[idx[0]]), float(self._yaw[idx[0]])
-        if j == self._n:
-            slack = stamps[-1] - stamps[-2] if self._n > 1 else 0
-            if stamp_ns - stamps[-1] > slack:
+            return float(self._roll[i0]), float(self._pitch[i0]), float(self._yaw[i0])
+        if j == n:
+            i1 = at(n - 1)
+            slack = stamps[i1] - stamps[at(n - 2)] if n > 1 else 0
+            if stamp_ns - stamps[i1] > slack:
                 return None
-            return float(self._roll[idx[-1]]), float(self._pitch[idx[-1]]), float(self._yaw[idx[-1]])
-        a, b = idx[j - 1], idx[j]
+            return float(self._roll[i1]), float(self._pitch[i1]), float(self._yaw[i1])
+        a, b = at(j - 1), at(j)
         w = (stamp_ns - int(self._stamp[a])) / float(int(self._stamp[b]) - int(self._stamp[a]))
         return (
             float(self._roll[a] + w * (self._roll[b] - self._roll[a])),
