@@ -317,12 +317,6 @@ class ShipMotion:
         )
         return ShipTruth(round(t_s * NS_PER_S), Transform(R_E_M, p_E_M), v_E_M, omega_M)
 
-    def pad_pose(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(R_E_M, p_E_M)`` at ``t_s``: the pose of :meth:`pad_state` alone, without building a record."""
-        e, n, heading, ve, vn = self.track(t_s)
-        R_E_M, p_E_M, _, _ = _pad_kernel(t_s, e, n, heading, ve, vn, self.course_rate(), self._w_e_c, self._re, self._im, self.pad_offset_S)
-        return R_E_M, p_E_M
-
 
 @numba.njit(cache=True)
 def _pad_kernel(t_s, e, n, heading, ve, vn, course_rate, w_e, re, im, off):  # pragma: no cover - compiled
