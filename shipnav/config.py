@@ -333,7 +333,7 @@ class ControlConfig(Section):
     rendezvous_at_gains: Vec2 = param((0.04, 0.3), "[K_at,i, K_at,d]", ge=0.0, length=2)
     rendezvous_ct_gains: Vec3 = param((0.2, 0.04, 0.4), "[K_ct,p, K_ct,i, K_ct,d]", ge=0.0, length=3)
     inertial_gains: Vec3 = param((0.4, 0.05, 1.0), "acquisition [K_E,p, K_E,i, K_E,d] (paper: 0.2, 0.15, 0.85)", ge=0.0, length=3)
-    relative_gains: Vec3 = param((0.6, 0.1, 1.2), "relative [K_r,p, K_r,i, K_r,d] (paper: 0.6, 0.3, 0.85)", ge=0.0, length=3)
+    relative_gains: Vec3 = param((1.2, 0.2, 1.8), "relative [K_r,p, K_r,i, K_r,d] (paper: 0.6, 0.3, 0.85)", ge=0.0, length=3)
     altitude_gains: Vec3 = param((4.0, 0.5, 4.0), "altitude [K_p, K_i, K_d]", ge=0.0, length=3)
     max_horizontal_accel_mps2: float = param(5.0, "saturation of [u_x, u_y]", gt=0.0)
     integrator_limit_mps2: float = param(3.0, "anti-windup clamp on each integral term", gt=0.0)
