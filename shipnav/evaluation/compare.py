@@ -210,13 +210,6 @@ def log_facts(series: RunSeries, leg_height_m: float = 0.1) -> dict[str, Any]:
     }
 
 
-def _gps_relative_error(series: RunSeries, t_s: np.ndarray) -> np.ndarray:
-    """Horizontal GPS-only relative error at ``t_s`` (latest fixes of each receiver), NaN before both."""
-    from shipnav.evaluation.plots import _gps_relative_error as gps_error
-
-    return gps_error(series, t_s)
-
-
 def run_metrics(
     series: RunSeries, nav: Sequence[NavEstimate], biases: BiasTruth | None = None
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -267,7 +260,7 @@ def run_metrics(
         for k in ("heading_bias_deg", "gps_bias_quad_m", "gps_bias_ship_m"):
             err[k] = np.full(len(t), np.nan)
         unavailable["biases"] = "no /truth/biases topic in the log"
-    err["gps_relative_horizontal_m"] = _gps_relative_error(series, t)
+    err["gps_relative_horizontal_m"] = series.gps_relative_error_at(t)
 
     phase = phase_at(series.phases, t)
     phases: dict[str, dict[str, float | None]] = {}

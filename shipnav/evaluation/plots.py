@@ -43,19 +43,6 @@ def _phase_bands(ax, series: RunSeries) -> None:
         ax.text(t0, 1.0, f" {name}", transform=ax.get_xaxis_transform(), fontsize=7, va="top", rotation=90, color="#555555")
 
 
-def _gps_relative_error(series: RunSeries, t_s: np.ndarray) -> np.ndarray:
-    (tq, pq), (ts, ps) = series.gps_quad, series.gps_ship
-    if len(tq) == 0 or len(ts) == 0:
-        return np.full(len(t_s), np.nan)
-    iq = np.clip(np.searchsorted(tq, t_s, side="right") - 1, 0, len(tq) - 1)
-    is_ = np.clip(np.searchsorted(ts, t_s, side="right") - 1, 0, len(ts) - 1)
-    d_gps = ps[is_, :2] - pq[iq, :2]
-    d_true = series.ship.p_at(t_s)[:, :2] - series.quad.p_at(t_s)[:, :2]  # type: ignore[union-attr]
-    err = np.hypot(*(d_gps - d_true).T)
-    err[(t_s < tq[0]) | (t_s < ts[0])] = np.nan
-    return err
-
-
 def stage_rms_table(series: RunSeries) -> tuple[dict[str, dict[str, float | None]], str]:
     """Table I: per-stage RMS of the relative estimate error, the GPS-only relative error, and tracking."""
     if not series.has_truth or not series.nav:
@@ -65,7 +52,7 @@ def stage_rms_table(series: RunSeries) -> tuple[dict[str, dict[str, float | None
     phase = phase_at(series.phases, t)
     true_rel = series.true_relative_at(t)
     est_err = np.hypot(*(nav["p_Qp_M"][:, :2] - true_rel[:, :2]).T)
-    gps_err = _gps_relative_error(series, t)
+    gps_err = series.gps_relative_error_at(t)
     tracking = np.hypot(*true_rel[:, :2].T)
     rows: dict[str, dict[str, float | None]] = {}
     for name in dict.fromkeys(p for p in phase if p):
@@ -125,7 +112,7 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
         # Fig. 5: relative error, estimate vs GPS-only
         fig, ax = plt.subplots(figsize=(8, 4))
         _phase_bands(ax, series)
-        ax.plot(t, _gps_relative_error(series, t), color="C3", lw=1, label="GPS-only relative error")
+        ax.plot(t, series.gps_relative_error_at(t), color="C3", lw=1, label="GPS-only relative error")
         ax.plot(t, err, color="C2", lw=1, label=f"relative estimate error ({series.extra.get('estimator', 'estimate')})")
         ax.set_yscale("log")
         ax.set_xlabel("time (s)")

@@ -75,6 +75,19 @@ class RunSeries:
             "R_Qp_M": np.array([e.R_Qp_M for e in n]).reshape(-1, 3, 3),
         }
 
+    def gps_relative_error_at(self, t_s: np.ndarray) -> np.ndarray:
+        """Horizontal error of the GPS-only relative position (latest ship fix minus latest quad fix) vs truth; NaN before both."""
+        (tq, pq), (ts, ps) = self.gps_quad, self.gps_ship
+        if len(tq) == 0 or len(ts) == 0 or not self.has_truth:
+            return np.full(len(t_s), np.nan)
+        iq = np.clip(np.searchsorted(tq, t_s, side="right") - 1, 0, len(tq) - 1)
+        i_s = np.clip(np.searchsorted(ts, t_s, side="right") - 1, 0, len(ts) - 1)
+        d_gps = ps[i_s, :2] - pq[iq, :2]
+        d_true = self.ship.p_at(t_s)[:, :2] - self.quad.p_at(t_s)[:, :2]  # type: ignore[union-attr]
+        err = np.hypot(*(d_gps - d_true).T)
+        err[(t_s < tq[0]) | (t_s < ts[0])] = np.nan
+        return err
+
     def true_relative_at(self, t_s: np.ndarray) -> np.ndarray:
         """True ``p_Qp_M`` at the given stamps (the pad in the true BFI frame)."""
         assert self.quad is not None and self.ship is not None
