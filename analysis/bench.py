@@ -12,7 +12,7 @@
 - sweep: paper missions per second with 1 and 2 worker processes (``run_sweep``).
 
 The machine and its load average are printed with the table: figures from a shared machine
-move by tens of percent. Usage: ``python analysis/bench.py [--quick] [--out docs/performance.md]``
+move by tens of percent. Usage: ``python analysis/bench.py [--quick] [--out FILE]``
 (``--quick``: fewer repetitions, for a smoke run).
 """
 
