@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,26 +23,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from shipnav.evaluation.metrics import nees_band
-from shipnav.evaluation.plots import PHASE_COLOURS
+from shipnav.evaluation.plots import phase_bands, save_figure
 
 __all__ = ["write_compare_plots"]
 
 STAGE_C = ("track", "descend")
-
-
-def _bands(ax: Any, phases: list[list[Any]], end_s: float) -> None:
-    bounds = [*[(float(t), str(n)) for t, n in phases], (end_s, "")]
-    for (t0, name), (t1, _) in itertools.pairwise(bounds):
-        ax.axvspan(t0, t1, color=PHASE_COLOURS.get(name, "#eeeeee"), alpha=0.6, lw=0)
-    for t0, name in bounds[:-1]:
-        ax.text(t0, 1.0, f" {name}", transform=ax.get_xaxis_transform(), fontsize=7, va="top", rotation=90, color="#555555")
-
-
-def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def write_compare_plots(results: Sequence[dict[str, Any]], estimators: Sequence[str], out_dir: Path) -> list[Path]:
@@ -60,7 +44,7 @@ def write_compare_plots(results: Sequence[dict[str, Any]], estimators: Sequence[
     name_of_log = Path(first["log"]).name
 
     fig, ax = plt.subplots(figsize=(9, 4))
-    _bands(ax, phases, end_s)
+    phase_bands(ax, phases, end_s)
     gps_drawn = False
     for k, name in enumerate(estimators):
         s = first["series"].get(name)
@@ -75,10 +59,10 @@ def write_compare_plots(results: Sequence[dict[str, Any]], estimators: Sequence[
     ax.set_ylabel("horizontal relative error (m)")
     ax.set_title(f"relative position error ({name_of_log})")
     ax.legend(fontsize=8)
-    files.append(_save(fig, out_dir / "compare_relative_error.png"))
+    files.append(save_figure(fig, out_dir / "compare_relative_error.png", dpi=110))
 
     fig, ax = plt.subplots(figsize=(9, 4))
-    _bands(ax, phases, end_s)
+    phase_bands(ax, phases, end_s)
     truth_drawn = False
     for k, name in enumerate(estimators):
         s = first["series"].get(name)
@@ -95,10 +79,10 @@ def write_compare_plots(results: Sequence[dict[str, Any]], estimators: Sequence[
     ax.set_ylabel("heading bias (deg)")
     ax.set_title("heading-bias estimate with 3-sigma bounds vs truth")
     ax.legend(fontsize=8)
-    files.append(_save(fig, out_dir / "compare_heading_bias.png"))
+    files.append(save_figure(fig, out_dir / "compare_heading_bias.png", dpi=110))
 
     fig, ax = plt.subplots(figsize=(9, 4))
-    _bands(ax, phases, end_s)
+    phase_bands(ax, phases, end_s)
     lo, hi = nees_band(3, 1)
     for k, name in enumerate(estimators):
         s = first["series"].get(name)
@@ -113,7 +97,7 @@ def write_compare_plots(results: Sequence[dict[str, Any]], estimators: Sequence[
     ax.set_ylabel("relative position NEES")
     ax.set_title("relative-position NEES (consistent filter: ~95% of points inside the band)")
     ax.legend(fontsize=8)
-    files.append(_save(fig, out_dir / "compare_nees.png"))
+    files.append(save_figure(fig, out_dir / "compare_nees.png", dpi=110))
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     gps_by_log: dict[int, np.ndarray] = {}
@@ -140,5 +124,5 @@ def write_compare_plots(results: Sequence[dict[str, Any]], estimators: Sequence[
     ax.set_title(f"error CDF over {len(results)} logs")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    files.append(_save(fig, out_dir / "compare_error_cdf.png"))
+    files.append(save_figure(fig, out_dir / "compare_error_cdf.png", dpi=110))
     return files

@@ -24,7 +24,7 @@ from shipnav.errors import LogError
 from shipnav.evaluation.series import RunSeries, phase_at
 from shipnav.frames import euler_zyx_from_R
 
-__all__ = ["PlotResult", "stage_rms_table", "write_paper_figures"]
+__all__ = ["PlotResult", "phase_bands", "save_figure", "stage_rms_table", "write_paper_figures"]
 
 PHASE_COLOURS = {"rendezvous": "#dbe9f6", "acquire": "#fde9c9", "track": "#d9f0d3", "descend": "#c2e4bc", "abort": "#f6d2d2"}
 
@@ -35,11 +35,12 @@ class PlotResult:
     table_markdown: str
 
 
-def _phase_bands(ax, series: RunSeries) -> None:
-    bounds = [*series.phases, (series.end_s, "")]
+def phase_bands(ax, phases: list[tuple[float, str]], end_s: float) -> None:
+    """Shade each mission phase ``(start_s, name)`` up to ``end_s`` and label it."""
+    bounds = [*[(float(t), str(n)) for t, n in phases], (end_s, "")]
     for (t0, name), (t1, _) in itertools.pairwise(bounds):
-        ax.axvspan(t0, t1, color=PHASE_COLOURS.get(name, "#eeeeee"), alpha=0.6, lw=0, label=None)
-    for t0, name in series.phases:
+        ax.axvspan(t0, t1, color=PHASE_COLOURS.get(name, "#eeeeee"), alpha=0.6, lw=0)
+    for t0, name in bounds[:-1]:
         ax.text(t0, 1.0, f" {name}", transform=ax.get_xaxis_transform(), fontsize=7, va="top", rotation=90, color="#555555")
 
 
@@ -102,7 +103,7 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title("Fig. 4: trajectories (arrows: heading)")
     ax.legend(fontsize=8)
-    files.append(_save(fig, out_dir / "fig4_trajectories.png"))
+    files.append(save_figure(fig, out_dir / "fig4_trajectories.png"))
 
     if nav is not None:
         t = nav["t_s"]
@@ -111,7 +112,7 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
         err[~nav["valid"]] = np.nan
         # Fig. 5: relative error, estimate vs GPS-only
         fig, ax = plt.subplots(figsize=(8, 4))
-        _phase_bands(ax, series)
+        phase_bands(ax, series.phases, series.end_s)
         ax.plot(t, series.gps_relative_error_at(t), color="C3", lw=1, label="GPS-only relative error")
         ax.plot(t, err, color="C2", lw=1, label=f"relative estimate error ({series.extra.get('estimator', 'estimate')})")
         ax.set_yscale("log")
@@ -119,7 +120,7 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
         ax.set_ylabel("horizontal relative error (m)")
         ax.set_title("Fig. 5: relative position error")
         ax.legend(fontsize=8)
-        files.append(_save(fig, out_dir / "fig5_relative_error.png"))
+        files.append(save_figure(fig, out_dir / "fig5_relative_error.png"))
 
         # Fig. 6: tag attitude in BFI vs truth
         valid = nav["valid"]
@@ -134,7 +135,7 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
         axes[0].legend(fontsize=8)
         axes[0].set_title("Fig. 6: pad attitude in the BFI frame")
         axes[-1].set_xlabel("time (s)")
-        files.append(_save(fig, out_dir / "fig6_tag_attitude.png"))
+        files.append(save_figure(fig, out_dir / "fig6_tag_attitude.png"))
 
         # Fig. 7: tracking in stage C
         phase = phase_at(series.phases, t)
@@ -148,7 +149,7 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
         axes[0].legend(fontsize=8)
         axes[0].set_title("Fig. 7: relative tracking (pad position in BFI)")
         axes[-1].set_xlabel("time (s)")
-        files.append(_save(fig, out_dir / "fig7_tracking.png"))
+        files.append(save_figure(fig, out_dir / "fig7_tracking.png"))
 
     _, table = stage_rms_table(series) if nav is not None else ({}, "")
     if table:
@@ -157,8 +158,9 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
     return PlotResult(files, table)
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path, dpi: int = 120) -> Path:
+    """Lay out, write and close a figure."""
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
