@@ -38,11 +38,12 @@ def main() -> None:
     ap.add_argument("--scenario", default="paper")
     ap.add_argument("--estimator", default="ekf")
     ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1 (a held-out set: e.g. 50)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], help="KEY=PYTHON_LITERAL scenario override")
     args = ap.parse_args()
     sets = [(s.split("=", 1)[0], ast.literal_eval(s.split("=", 1)[1])) for s in args.set]
-    jobs = [(args.scenario, args.estimator, seed, sets) for seed in range(args.seeds)]
+    jobs = [(args.scenario, args.estimator, seed, sets) for seed in range(args.first_seed, args.first_seed + args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(one, jobs))
     outcomes = [r["outcome"] for r in results]
