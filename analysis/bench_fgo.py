@@ -1,29 +1,35 @@
 """Benchmark and accuracy figures of ``fgo`` / ``fgo-batch`` against the ``ekf`` estimates of the same log.
 
-Usage: ``python analysis/bench_fgo.py [LOG.mcap] [--seed N]``. Without LOG it flies the
-paper scenario once in closed loop with ``ekf`` (seed N) and uses that log. It then
-re-runs ``fgo`` and ``fgo-batch`` over the log's measurements and prints:
+Usage: ``python analysis/bench_fgo.py [LOG.mcap] [--seed N] [--set KEY=VALUE ...] [--no-batch]``.
+Without LOG it flies the paper scenario once in closed loop with ``ekf`` (seed N) and uses
+that log. It then re-runs ``fgo`` and ``fgo-batch`` over the log's measurements (with the
+paper scenario, optionally overridden by ``--set estimator.fgo.lag_s=2.0`` etc.) and prints:
 
 - ``fgo`` smoother update times (median, p95) and its real-time factor over the log;
 - ``fgo-batch`` wall time (causal pass + global solve) and the log duration;
 - stage-C relative position RMS (BFI, 3-D, at the ekf's estimate times while a tag was
-  seen recently) for ekf / fgo / fgo-batch, and the heading-bias error after 10 s of tags.
+  seen recently) for ekf / fgo / fgo-batch, and the heading-bias error after 10 s of tags;
+- the mean NEES of ``fgo``'s 3-D relative position over its valid estimates (chi-square, 3 dof).
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import math
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from shipnav.estimation.base import create_estimator
+from shipnav.evaluation.metrics import nees
+from shipnav.evaluation.sweep import apply_override
 from shipnav.frames import rot_z, yaw_from_R
 from shipnav.io.mcap_log import LogReader, LogWriter
-from shipnav.io.scenario import load_scenario
+from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.records import ImuSample, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth
 
 
@@ -42,8 +48,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("log", nargs="?")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override for fgo / fgo-batch")
+    ap.add_argument("--no-batch", action="store_true", help="skip fgo-batch")
+    ap.add_argument("--scenario", help="scenario name or path (default: the one recorded in LOG, else paper)")
     args = ap.parse_args()
-    sc = load_scenario("paper")
+    sc = load_scenario(args.scenario or "paper")
     if args.log is None:
         from shipnav.sim.runner import run_mission
 
@@ -55,6 +64,12 @@ def main() -> None:
         path = Path(args.log)
     with LogReader(path) as reader:
         records = list(reader.records())
+        if args.log is not None and args.scenario is None and reader.scenario_toml is not None:
+            sc = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
+    sc_fgo = sc
+    for item in args.set:
+        key, _, text = item.partition("=")
+        sc_fgo = apply_override(sc_fgo, key, ast.literal_eval(text))
     meas = [
         r for r in records if isinstance(r, (ImuSample,)) or type(r).__name__ in ("GpsFix", "GpsVelocity", "TagDetections", "CameraInfo")
     ]
@@ -65,7 +80,7 @@ def main() -> None:
     duration_s = (meas[-1].stamp_ns - meas[0].stamp_ns) / 1e9
     query = [e.stamp_ns for e in ekf]
 
-    fgo = create_estimator("fgo", sc)
+    fgo = create_estimator("fgo", sc_fgo)
     fgo_est = []
     qi = 0
     t0 = time.perf_counter()
@@ -81,15 +96,17 @@ def main() -> None:
         f"{duration_s:.0f} s log in {fgo_wall:.1f} s = {duration_s / fgo_wall:.1f}x real time"
     )
 
-    batch = create_estimator("fgo-batch", sc)
-    t0 = time.perf_counter()
-    for r in meas:
-        batch.process(r)
-    t1 = time.perf_counter()
-    batch.solve()
-    t2 = time.perf_counter()
-    batch_est = [batch.estimate(t) for t in query]
-    print(f"fgo-batch: {duration_s:.0f} s log: causal pass {t1 - t0:.1f} s + global solve {t2 - t1:.1f} s = {t2 - t0:.1f} s")
+    batch_est = None
+    if not args.no_batch:
+        batch = create_estimator("fgo-batch", sc_fgo)
+        t0 = time.perf_counter()
+        for r in meas:
+            batch.process(r)
+        t1 = time.perf_counter()
+        batch.solve()
+        t2 = time.perf_counter()
+        batch_est = [batch.estimate(t) for t in query]
+        print(f"fgo-batch: {duration_s:.0f} s log: causal pass {t1 - t0:.1f} s + global solve {t2 - t1:.1f} s = {t2 - t0:.1f} s")
 
     def errors(ests):
         rel, hb = [], []
@@ -107,9 +124,23 @@ def main() -> None:
         rms = lambda x: float(np.sqrt(np.mean(np.square(x)))) if x else float("nan")  # noqa: E731
         return rms(rel), rms(hb), len(rel)
 
+    def mean_nees(ests):
+        err, cov = [], []
+        for e in ests:
+            if e is None or not e.relative_valid or e.cov_relative[0, 0] <= 0.0:
+                continue
+            q, s = _nearest(quads, q_st, e.stamp_ns), _nearest(ships, s_st, e.stamp_ns)
+            err.append(e.p_Qp_M - rot_z(yaw_from_R(q.T_E_Q.R)).T @ (s.T_E_M.p - q.T_E_Q.p))
+            cov.append(e.cov_relative[:3, :3])
+        return float(np.mean(nees(np.array(err), np.array(cov)))) if err else float("nan"), len(err)
+
     for name, ests in (("ekf", ekf), ("fgo", fgo_est), ("fgo-batch", batch_est)):
+        if ests is None:
+            continue
         r, h, n = errors(ests)
         print(f"{name:10s} stage-C relative RMS {r:.3f} m over {n} estimates; heading-bias error RMS after 10 s of tags {h:.2f} deg")
+    m, n = mean_nees(fgo_est)
+    print(f"fgo relative-position NEES mean {m:.2f} over {n} valid estimates (3 dof: expect 3)")
 
 
 if __name__ == "__main__":

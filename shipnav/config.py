@@ -422,11 +422,17 @@ class FgoConfig(Section):
         (0.02, 0.02, 1.0), "WNOA power spectral density of the ship's body acceleration (x, y, z)", gt=0.0, length=3
     )
     marginalize_quantum_s: float = param(0.5, "smoother timestamps are quantised to this, so marginalisation is batched", gt=0.0)
-    relinearize_threshold: float = param(0.1, "ISAM2 relinearisation threshold", gt=0.0)
+    relinearize_threshold: float = param(0.05, "ISAM2 relinearisation threshold of rotations, rates and biases (rad)", gt=0.0)
+    relinearize_threshold_m: float = param(
+        1.0, "ISAM2 relinearisation threshold of positions and velocities (m, m/s); GPS biases (linear) never", gt=0.0
+    )
     relinearize_skip: int = param(10, "ISAM2 relinearisation skip", ge=1)
     ship_init_wait_s: float = param(1.5, "ship GPS fixes to collect before initialising the ship's course", ge=0.0)
     max_speed_mps: float = param(60.0, "an estimated speed above this is a divergence: reset", gt=0.0)
     batch_iterations: int = param(8, "Gauss-Newton iterations of fgo-batch", ge=1)
+    batch_causal_solve_every: int = param(
+        5, "fgo-batch's causal pass (initial values, tag gate) updates its smoother every this many keyframes", ge=1
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -2,8 +2,8 @@
 
 Offline smoothing, the reference for comparisons. A causal pass (the ``fgo`` fixed-lag
 smoother) builds every factor and provides the initial values; then the whole graph is
-solved by Gauss-Newton iterations driven from Python (``linearize`` + sparse QR/Cholesky
-elimination + ``retract``): gtsam's own optimisers copy the whole Values at every Python
+solved by Gauss-Newton iterations driven from Python (``linearize`` + sparse QR
+elimination in chronological order + ``retract``): gtsam's own optimisers copy the whole Values at every Python
 ``CustomFactor`` call, which is O(n) per factor and ruinous over a long log.
 
 Through the :class:`~shipnav.estimation.base.Estimator` protocol it is a smoother, not
@@ -22,28 +22,30 @@ from gtsam.symbol_shorthand import X
 
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
-from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _state_from_values, insert_state
+from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _state_from_values, insert_state, keys_of
 from shipnav.records import EstimatorEvent, NavEstimate, Record
 
 __all__ = ["FgoBatchEstimator", "create_fgo_batch", "gauss_newton"]
 
 
 def gauss_newton(
-    graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, iterations: int, rtol: float = 1e-6
+    graph: gtsam.NonlinearFactorGraph,
+    values: gtsam.Values,
+    iterations: int,
+    rtol: float = 1e-5,
+    ordering: gtsam.Ordering | None = None,
 ) -> tuple[gtsam.Values, float]:
     """Gauss-Newton with step halving on ``graph`` from ``values``; returns (values, final error).
 
-    Each step solves ``min ||A d - b||^2`` of the linearised graph (COLAMD ordering,
-    multifrontal elimination; QR when Cholesky finds the system indeterminate).
+    Each step solves ``min ||A d - b||^2`` of the linearised graph by multifrontal QR
+    (``ordering``, else COLAMD). QR, not Cholesky: gtsam 4.3's Cholesky finds the whole-log
+    system nearly indeterminate (it failed at every iteration, after doing part of the work).
     """
     error = graph.error(values)
     for _ in range(iterations):
         linear = graph.linearize(values)
-        try:
-            delta = linear.optimize()
-        except RuntimeError:
-            ordering = gtsam.Ordering.ColamdGaussianFactorGraph(linear)
-            delta = linear.eliminateMultifrontal(ordering, gtsam.EliminateQR).optimize()
+        order = ordering if ordering is not None else gtsam.Ordering.ColamdGaussianFactorGraph(linear)
+        delta = linear.eliminateMultifrontal(order, gtsam.EliminateQR).optimize()
         step = 1.0
         while True:
             candidate = values.retract(delta if step == 1.0 else delta.scale(step))
@@ -68,7 +70,7 @@ class FgoBatchEstimator:
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.builder = GraphBuilder(scenario, self.name, record_all=True)
+        self.builder = GraphBuilder(scenario, self.name, record_all=True, solve_every=scenario.estimator.fgo.batch_causal_solve_every)
         self._solved: dict[int, KeyframeState] | None = None
         self._n_solved = -1
         self.final_error: float | None = None
@@ -82,11 +84,19 @@ class FgoBatchEstimator:
         if b.k_latest == self._n_solved:
             return
         values = gtsam.Values(b.all_values)  # initial guesses, then the causal pass's latest estimates
+        values.insert(b.pending.values)  # keyframes since the causal pass's last smoother update
+        graph = gtsam.NonlinearFactorGraph(b.all_factors)
+        graph.push_back(b.pending.graph)
         for st in b.history.values():
             if values.exists(X(st.k)):
                 insert_state(values, st, update=True)
+        ordering = gtsam.Ordering()  # chronological, keyframe by keyframe: a chain, cheaper to eliminate than COLAMD's
+        for k in range(b.k_latest + 1):
+            for key in keys_of(k):
+                if values.exists(key):
+                    ordering.push_back(key)
         try:
-            solved, self.final_error = gauss_newton(b.all_factors, values, self.scenario.estimator.fgo.batch_iterations)
+            solved, self.final_error = gauss_newton(graph, values, self.scenario.estimator.fgo.batch_iterations, ordering=ordering)
         except RuntimeError as exc:
             b._event(
                 b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({str(exc).splitlines()[0]}); using the causal estimates"

@@ -5,8 +5,9 @@ deck. Pose variables are ``gtsam.Pose3`` ``T_E_Q`` and ``T_E_M``; GTSAM perturbs
 on the right, ``T Exp([dtheta, dt])``, so a translation perturbation ``dt`` is in the
 body frame and moves the origin by ``R dt`` in E.
 
-Only what no built-in factor covers is custom (a Python ``CustomFactor`` costs about
-20x a built-in one per linearisation):
+Only what no built-in factor covers is a Python ``CustomFactor`` (it costs about 20x a
+built-in one per linearisation); the linear Gauss-Markov step is a built-in
+``LinearContainerFactor``:
 
 - :func:`gps_bias_error`: GPS with a bias state, PAPER.md "Sensor models",
   ``y_g = P + b_P + eps_P`` (with an optional antenna lever arm ``l``: ``P = p + R l``);
@@ -112,17 +113,20 @@ def gps_bias_factor(
     return gtsam.CustomFactor(noise, [pose_key, bias_key], error)
 
 
-def gauss_markov_factor(key0: int, key1: int, phi: float, noise: gtsam.noiseModel.Base) -> gtsam.CustomFactor:
-    """Factor of :func:`gauss_markov_error` on two Vector3 bias states."""
+def gauss_markov_factor(key0: int, key1: int, phi: float, noise: gtsam.noiseModel.Base) -> gtsam.LinearContainerFactor:
+    """Factor of :func:`gauss_markov_error` on two Vector3 bias states.
 
-    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
-        keys = this.keys()
-        e, J = gauss_markov_error(values.atVector(keys[0]), values.atVector(keys[1]), phi)
-        if H is not None:
-            H[0], H[1] = J
-        return e
-
-    return gtsam.CustomFactor(noise, [key0, key1], error)
+    The error is linear in Euclidean variables, so it is a built-in ``LinearContainerFactor``
+    of the Jacobian factor ``[-phi I, I] [b0; b1] = 0`` (linearised at 0, exact everywhere):
+    no Python call at each linearisation.
+    """
+    zero = np.zeros(3)
+    (H0, H1) = gauss_markov_error(zero, zero, phi)[1]
+    linear = gtsam.JacobianFactor(key0, H0, key1, H1, zero, noise)
+    at = gtsam.Values()
+    at.insert(key0, zero)
+    at.insert(key1, zero)
+    return gtsam.LinearContainerFactor(linear, at)
 
 
 def heading_attitude_factor(

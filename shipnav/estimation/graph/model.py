@@ -204,18 +204,47 @@ def keys_of(k: int) -> list[int]:
     return [X(k), V(k), B(k), S(k), W(k), G(k), H(k), Y(k)]
 
 
+def _threshold_map(angle: float, metres: float) -> gtsam.ISAM2ThresholdMap:
+    """ISAM2 relinearisation thresholds by symbol (see :class:`FixedLagSolver`)."""
+    pose = np.array([angle] * 3 + [metres] * 3)
+    never = np.full(3, 1e9)
+    thresholds = gtsam.ISAM2ThresholdMap()
+    for symbol, value in (
+        ("x", pose),
+        ("s", pose),
+        ("w", pose),
+        ("v", np.full(3, metres)),
+        ("b", np.full(6, angle)),
+        ("g", never),
+        ("h", never),
+        ("y", np.array([angle])),
+    ):
+        thresholds.insert((symbol, value))
+    return thresholds
+
+
 class FixedLagSolver:
     """GTSAM's incremental fixed-lag smoother (ISAM2 + marginalisation), QR factorisation.
 
     QR because gtsam 4.3's Cholesky rejects the nearly indeterminate systems a high-rate
     IMU/motion chain produces; timestamps are quantised (``quantum_s``) so marginalisation
     happens in batches instead of re-eliminating half the window at every update.
+
+    Relinearisation thresholds are per variable type: ``relinearize_threshold`` (rad) for
+    rotations, the twist's rates, the heading bias and the IMU bias; ``relinearize_threshold_m``
+    (m, m/s) for positions and velocities, which enter the factors (nearly) linearly, so a
+    decimetre-level correction need not re-eliminate the window. The GPS biases enter only
+    linear factors and are never relinearised. (One scalar threshold of 0.1 relinearised
+    nearly the whole window every ``relinearize_skip`` updates: the window's absolute
+    position floats by decimetres with the GPS biases.)
     """
 
-    def __init__(self, lag_s: float, quantum_s: float, relinearize_threshold: float, relinearize_skip: int) -> None:
+    def __init__(
+        self, lag_s: float, quantum_s: float, relinearize_threshold: float, relinearize_skip: int, relinearize_threshold_m: float
+    ) -> None:
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")
-        params.setRelinearizeThreshold(relinearize_threshold)
+        params.setRelinearizeThreshold(_threshold_map(relinearize_threshold, relinearize_threshold_m))
         params.relinearizeSkip = relinearize_skip
         params.findUnusedFactorSlots = True
         self.quantum_s = quantum_s
@@ -258,10 +287,14 @@ class GraphBuilder:
     """Record stream -> keyframes, factors and the solver's estimate (shared by ``fgo`` and ``fgo-batch``).
 
     ``record_all`` keeps every factor added (for the batch solve) in :attr:`all_factors`
-    and the latest estimate of every keyframe in :attr:`history`.
+    and the latest estimate of every keyframe in :attr:`history`. ``solve_every``: update
+    the smoother every this many keyframes (``fgo-batch``'s causal pass only provides
+    initial values and gates tags, so it need not solve at every keyframe); in between, a
+    new keyframe's estimate is its IMU / twist prediction and the tag gate uses the last
+    solved covariance.
     """
 
-    def __init__(self, scenario: Scenario, source: str, *, record_all: bool = False) -> None:
+    def __init__(self, scenario: Scenario, source: str, *, record_all: bool = False, solve_every: int = 1) -> None:
         self.scenario = scenario
         self.source = source
         self.cfg = scenario.estimator.fgo
@@ -271,6 +304,7 @@ class GraphBuilder:
         self.T_M_tag = {t.tag_id: Transform(np.eye(3), np.array([t.offset_M_m[0], t.offset_M_m[1], 0.0])) for t in scenario.tag.pad}
         self.dt_ns = round(NS / self.cfg.keyframe_rate_hz)
         self.record_all = record_all
+        self.solve_every = max(1, int(solve_every))
         self.all_factors = gtsam.NonlinearFactorGraph()
         self.all_values = gtsam.Values()
         self.history: dict[int, KeyframeState] = {}
@@ -304,7 +338,7 @@ class GraphBuilder:
 
     def _new_solver(self) -> FixedLagSolver:
         c = self.cfg
-        return FixedLagSolver(c.lag_s, c.marginalize_quantum_s, c.relinearize_threshold, c.relinearize_skip)
+        return FixedLagSolver(c.lag_s, c.marginalize_quantum_s, c.relinearize_threshold, c.relinearize_skip, c.relinearize_threshold_m)
 
     def _event(self, stamp_ns: int, kind: str, detail: str) -> None:
         self.events.append(EstimatorEvent(stamp_ns, self.source, kind, detail))
@@ -502,7 +536,10 @@ class GraphBuilder:
         self._add_keyframe_measurements(k1, imu)
         self.pim = gtsam.PreintegratedImuMeasurements(n.imu_params, prev.imu_bias)
         self.pim_start_ns = t1_ns
-        self._solve(t1_ns)
+        if k1 % self.solve_every == 0:
+            self._solve(t1_ns)
+        else:
+            guess.cov = prev.cov
 
     def _add_keyframe_measurements(self, k: int, imu: ImuSample | None) -> None:
         if imu is not None:

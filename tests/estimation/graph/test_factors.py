@@ -95,7 +95,7 @@ def test_heading_attitude_error_is_zero_at_truth_and_sees_the_bias() -> None:
 
 
 def test_custom_factors_agree_with_their_error_functions() -> None:
-    """The gtsam wrappers return the same whitened error and Jacobians as the pure functions."""
+    """The gtsam wrappers return the same error and Jacobians as the pure functions."""
     rng = np.random.default_rng(3)
     pose, b, z = _random_pose(rng), rng.normal(0, 3, 3), rng.normal(0, 10, 3)
     values = gtsam.Values()
@@ -112,7 +112,7 @@ def test_custom_factors_agree_with_their_error_functions() -> None:
         (heading_attitude_factor(1, 3, R_rep, noise3), heading_attitude_error(pose, 0.2, R_rep)),
     ]
     for factor, (e, J) in cases:
-        np.testing.assert_allclose(factor.whitenedError(values), e / sigma, atol=1e-12)
+        np.testing.assert_allclose(factor.error(values), 0.5 * float(np.sum((e / sigma) ** 2)), rtol=1e-12)
         jac = factor.linearize(values).jacobian()[0]
         np.testing.assert_allclose(jac, np.hstack(J) / sigma, atol=1e-9)
 
