@@ -390,7 +390,7 @@ class EkfConfig(Section):
         "BFI prediction input: the accelerometer's specific force or the paper's thrust + drag model",
         choices=("accelerometer", "thrust"),
     )
-    relative_vertical_accel_noise_std_mps2: float = param(1.0, "vertical process noise of the BFI filter (deck heave)", gt=0.0)
+    relative_vertical_accel_noise_std_mps2: float = param(0.3, "vertical process noise of the BFI filter (deck heave)", gt=0.0)
     tag_position_std_m: float = param(0.03, "assumed std of a tag's relative position, per axis", gt=0.0)
     tag_attitude_std_deg: float = param(1.0, "assumed std of a tag's relative attitude (acts on the tag's offset from the pad)", ge=0.0)
     attitude_std_deg: float = param(0.5, "assumed std of reported roll/pitch when the IMU record has no attitude_cov", gt=0.0)
@@ -404,6 +404,8 @@ class EkfConfig(Section):
 @dataclass(frozen=True, slots=True)
 class FgoConfig(Section):
     """[estimator.fgo]: GTSAM factor-graph estimators."""
+    min_tag_span_s: float = param(0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0)
+    max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
 
     lag_s: float = param(3.0, "fixed-lag window", gt=0.0)
     keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)

@@ -162,6 +162,8 @@ class BfiRelativeFilter:
         self.stamp_ns: int | None = None
         self.initialised = False
         self.last_tag_ns: int | None = None
+        self.init_ns: int | None = None  # exposure time of the detection that (re-)initialised the filter
+        self._min_span_ns = int(cfg.min_tag_span_s * 1e9)
         self._rejects = 0
         # last IMU sample's input: (stamp, yaw rate, a_in, roll, pitch, attitude variance)
         self._last: tuple[int, float, np.ndarray, float, float] | None = None
@@ -357,7 +359,7 @@ class BfiRelativeFilter:
             i = 1
             x, P, R_pad, t = np.zeros(6), np.eye(6), np.eye(3), stamp_ns
             self.initialised = True
-            self.last_tag_ns = stamp_ns
+            self.last_tag_ns = self.init_ns = stamp_ns
             self._rejects = 0
             start = 0
         else:
@@ -402,8 +404,12 @@ class BfiRelativeFilter:
         return x, P, R_pad
 
     def relative_valid(self, stamp_ns: int) -> bool:
-        """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``."""
-        return self.initialised and self.last_tag_ns is not None and stamp_ns - self.last_tag_ns <= self.timeout_ns
+        """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``, and tags have been
+        tracked over at least ``min_tag_span_s`` since the initialisation (after a glimpse the
+        velocity is still the inertial filters', metres per second off with the heading bias)."""
+        if not self.initialised or self.last_tag_ns is None or self.init_ns is None:
+            return False
+        return stamp_ns - self.last_tag_ns <= self.timeout_ns and self.last_tag_ns - self.init_ns >= self._min_span_ns
 
 
 @numba.njit(cache=True)

@@ -14,8 +14,11 @@ are the ship GPS antenna's track. The quadrotor and ship covariances include the
 variance (the filters track GPS-frame positions, see :mod:`shipnav.estimation.inertial`).
 ``v_Qp_M`` is ``R_Qp_E (v_E_M - v_E_Q)``, the relative velocity resolved in BFI (see
 :mod:`shipnav.estimation.bfi`). ``relative_valid``: a tag was accepted within
-``mission.tag_loss_timeout_s``; the relative state keeps propagating past that but is
-reported invalid. Before the first detection the relative fields are zero with a huge
+``mission.tag_loss_timeout_s``, tags have been tracked over ``min_tag_span_s`` since the
+filter was initialised, and the horizontal relative position std is at most
+``max_coast_std_m`` (a glimpse of the tag leaves the velocity from the inertial filters,
+metres per second off with the heading bias, and a 2 s coast on it drifted 2.4 m); the
+relative state keeps propagating past that but is reported invalid. Before the first detection the relative fields are zero with a huge
 covariance. ``estimate()`` returns None until the first quadrotor GPS fix.
 """
 
@@ -62,6 +65,7 @@ class EkfEstimator:
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._to_enu = EnuGeodetic(self.datum).to_enu
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
+        self._max_coast_var = cfg.max_coast_std_m**2
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
 
@@ -123,7 +127,7 @@ class EkfEstimator:
             v_E_S=xs[3:],
             p_Qp_M=xr[:3],
             v_Qp_M=xr[3:],
-            relative_valid=rel.relative_valid(stamp_ns),
+            relative_valid=rel.relative_valid(stamp_ns) and max(Pr[0, 0], Pr[1, 1]) <= self._max_coast_var,
             heading_bias_rad=0.0,
             cov_quad=self.quad.kf.reported_cov(Pq),
             cov_ship=cov_ship,

@@ -206,20 +206,51 @@ def test_gate_rejects_a_20_sigma_tag_outlier(nominal):
     assert bfi.process_detections(bad.stamp_ns + 1, bad.detections) == len(bad.detections)  # the true frame passes
 
 
+def _with_ekf(scenario: Scenario, **ekf) -> Scenario:
+    return dataclasses.replace(scenario, estimator=dataclasses.replace(scenario.estimator, ekf=dataclasses.replace(scenario.estimator.ekf, **ekf)))
+
+
 def test_tag_loss_marks_invalid_keeps_propagating_and_reinitialises():
-    scenario = Scenario(mission=MissionConfig(tag_loss_timeout_s=1.0))  # the timings below assume 1 s
+    # the timings below assume a 1 s timeout; the coast-std rule is tested on its own below
+    scenario = _with_ekf(Scenario(mission=MissionConfig(tag_loss_timeout_s=1.0)), max_coast_std_m=100.0)
     run_ = generate(SynthConfig(duration_s=12.0, seed=9, occlusions_s=((4.0, 7.0),)), scenario)
     est = EkfEstimator(scenario)
     trace = run(est, run_, every=5)
     t = run_.t_ns[trace.idx] / NS
     assert trace.valid[(t > 1.0) & (t < 4.9)].all()
     assert not trace.valid[(t > 5.1) & (t < 7.0)].any()
-    assert trace.valid[(t > 7.2)].all()
+    span = scenario.estimator.ekf.min_tag_span_s
+    assert not trace.valid[(t > 7.0) & (t < 7.0 + span - 0.06)].any()  # re-initialised, not yet tracked long enough
+    assert trace.valid[(t > 7.1 + span)].all()
     coasting = (t > 5.1) & (t < 7.0)
     assert np.isfinite(trace.p_Qp_M[coasting]).all()
     assert (trace.cov_rel[coasting][:, 0, 0] > trace.cov_rel[(t > 1.0) & (t < 4.0)][:, 0, 0].max()).all()
     inits = [e for e in est.drain_events() if e.kind == "init"]
     assert len(inits) == 2 and 7.0 <= inits[1].stamp_ns / NS < 7.1
+
+
+def test_a_coast_is_invalid_once_its_position_std_exceeds_max_coast_std():
+    scenario = Scenario()  # tag_loss_timeout_s 2 s: the std rule ends the coast first
+    limit = scenario.estimator.ekf.max_coast_std_m
+    run_ = generate(SynthConfig(duration_s=9.0, seed=9, occlusions_s=((4.0, 9.0),)), scenario)
+    trace = run(EkfEstimator(scenario), run_, every=2)
+    t = run_.t_ns[trace.idx] / NS
+    std = np.sqrt(np.maximum(trace.cov_rel[:, 0, 0], trace.cov_rel[:, 1, 1]))
+    coasting = t > 4.0
+    np.testing.assert_array_equal(trace.valid[coasting], std[coasting] <= limit)
+    ends = t[coasting & ~trace.valid].min()
+    assert 4.1 < ends < 4.0 + scenario.mission.tag_loss_timeout_s - 0.2
+
+
+def test_a_glimpse_of_the_tag_never_makes_the_relative_estimate_valid():
+    """A few frames leave the velocity from the inertial filters (the heading bias rotates it): not usable."""
+    scenario = Scenario()
+    span = scenario.estimator.ekf.min_tag_span_s
+    run_ = generate(SynthConfig(duration_s=8.0, seed=9, occlusions_s=((0.0, 3.0), (3.0 + span - 0.1, 8.0))), scenario)
+    est = EkfEstimator(scenario)
+    trace = run(est, run_, every=2)
+    assert not trace.valid.any()
+    assert any(e.kind == "init" for e in est.drain_events())  # it did see the tag
 
 
 def test_detection_outside_the_history_is_dropped(nominal):
