@@ -41,6 +41,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1 (a held-out set: e.g. 50)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], help="KEY=PYTHON_LITERAL scenario override")
+    ap.add_argument("--per-seed", action="store_true", help="also print one line per seed (outcome, touchdown error and speed)")
     args = ap.parse_args()
     sets = [(s.split("=", 1)[0], ast.literal_eval(s.split("=", 1)[1])) for s in args.set]
     jobs = [(args.scenario, args.estimator, seed, sets) for seed in range(args.first_seed, args.first_seed + args.seeds)]
@@ -56,6 +57,12 @@ def main() -> None:
         vals = [r["rms"][p][key] for r in results for p in phases if p in r["rms"] and r["rms"][p][key] is not None]
         return float(np.sqrt(np.mean(np.square(vals)))) if vals else math.nan
 
+    if args.per_seed:
+        for r in results:
+            td = r["touchdown"]
+            where = "" if td["t_s"] is None else f" at {td['t_s']:.1f} s: {td['horizontal_error_m']:.3f} m off, {td['vertical_speed_mps']:.2f} m/s"
+            rms = ", ".join(f"{p} {r['rms'][p]['relative_estimate_m']:.3f}" for p in ("track", "descend") if (r["rms"].get(p) or {}).get("relative_estimate_m") is not None)
+            print(f"  seed {r['seed']}: {r['outcome']}{where}; stage-C relative estimate RMS {rms or 'n/a'} m")
     print(f"scenario {args.scenario}, estimator {args.estimator}, {len(results)} seeds, overrides {sets or 'none'}")
     print(f"  landed {landed}/{len(results)} = {landed / len(results):.0%} (Wilson 95% {lo:.0%}-{hi:.0%})")
     print("  outcomes: " + ", ".join(f"{o} {outcomes.count(o)}" for o in sorted(set(outcomes))))

@@ -273,7 +273,11 @@ class PadTagConfig(Section):
 
 
 def _default_pad() -> tuple[PadTagConfig, ...]:
-    return (PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.9)), PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, 0.0)))
+    return (
+        PadTagConfig(tag_id=0, size_m=0.8, offset_M_m=(0.0, 0.9)),
+        PadTagConfig(tag_id=1, size_m=0.15, offset_M_m=(0.0, -0.15)),
+        PadTagConfig(tag_id=2, size_m=0.05, offset_M_m=(0.0, 0.0)),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -333,7 +337,7 @@ class ControlConfig(Section):
     rendezvous_at_gains: Vec2 = param((0.04, 0.3), "[K_at,i, K_at,d]", ge=0.0, length=2)
     rendezvous_ct_gains: Vec3 = param((0.2, 0.04, 0.4), "[K_ct,p, K_ct,i, K_ct,d]", ge=0.0, length=3)
     inertial_gains: Vec3 = param((0.4, 0.05, 1.0), "acquisition [K_E,p, K_E,i, K_E,d] (paper: 0.2, 0.15, 0.85)", ge=0.0, length=3)
-    relative_gains: Vec3 = param((1.2, 0.2, 1.8), "relative [K_r,p, K_r,i, K_r,d] (paper: 0.6, 0.3, 0.85)", ge=0.0, length=3)
+    relative_gains: Vec3 = param((3.0, 0.6, 3.0), "relative [K_r,p, K_r,i, K_r,d] (paper: 0.6, 0.3, 0.85)", ge=0.0, length=3)
     altitude_gains: Vec3 = param((4.0, 0.5, 4.0), "altitude [K_p, K_i, K_d]", ge=0.0, length=3)
     max_horizontal_accel_mps2: float = param(5.0, "saturation of [u_x, u_y]", gt=0.0)
     integrator_limit_mps2: float = param(3.0, "anti-windup clamp on each integral term", gt=0.0)
@@ -351,14 +355,15 @@ class MissionConfig(Section):
     tag_loss_timeout_s: float = param(2.0, "coast on prediction this long after the tag is lost, then revert to B", gt=0.0)
     descent_threshold_m: float = param(0.3, "start (and keep) descending while the horizontal relative error is below", gt=0.0)
     descent_rate_mps: float = param(0.4, "descent speed relative to the deck", gt=0.0)
-    final_descent_height_m: float = param(1.0, "below this height above the deck, descend without holding", ge=0.0)
+    final_descent_height_m: float = param(0.5, "at this height above the deck, wait for the touchdown timing, then descend without holding", ge=0.0)
     descent_footprint_fraction: float = param(
         0.4, "above the final height, pause descending while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
     )
-    final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck below the final height (blind)", gt=0.0)
-    touchdown_timing: bool = param(True, "commit to the final descent only while the deck is not rising fast (estimated deck heave)")
+    final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck once committed to touchdown", gt=0.0)
+    touchdown_timing: bool = param(True, "commit to touchdown only while the deck is not rising fast (estimated deck heave)")
     max_height_std_m: float = param(0.1, "above the final height, climb back while the relative height std exceeds this (tag lost)", gt=0.0)
-    max_blind_s: float = param(5.0, "abort (climb, retry) if the committed final descent has not touched down after this long", gt=0.0)
+    touchdown_max_tilt_deg: float = param(11.0, "once committed to touchdown, the horizontal command is limited to this tilt", gt=0.0, lt=90.0)
+    max_blind_s: float = param(2.0, "abort (climb, retry) if the committed final descent has not touched down after this long", gt=0.0)
     max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
     search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
     search_period_s: float = param(20.0, "period of one search circle", gt=0.0)
@@ -399,13 +404,13 @@ class EkfConfig(Section):
     initial_velocity_std_mps: float = param(3.0, "prior velocity std of the quadrotor and ship filters", gt=0.0)
     history_s: float = param(1.0, "BFI filter history kept to apply late tag detections at their exposure time", gt=0.0, le=10.0)
     max_consecutive_rejects: int = param(10, "after this many gated-out updates in a row, a filter re-initialises", ge=1)
+    min_tag_span_s: float = param(0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0)
+    max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
 
 
 @dataclass(frozen=True, slots=True)
 class FgoConfig(Section):
     """[estimator.fgo]: GTSAM factor-graph estimators."""
-    min_tag_span_s: float = param(0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0)
-    max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
 
     lag_s: float = param(3.0, "fixed-lag window", gt=0.0)
     keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)

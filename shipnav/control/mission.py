@@ -33,6 +33,7 @@ import numpy as np
 
 from shipnav.config import Scenario
 from shipnav.control.position import (
+    GRAVITY_MPS2,
     AltitudeController,
     InertialController,
     RelativeController,
@@ -90,6 +91,7 @@ class Mission:
         self.committed = False  # the final, blind descent has begun (at committed_ns)
         self.committed_ns = 0
         cam = scenario.camera
+        self.tan_touchdown_tilt = math.tan(math.radians(m.touchdown_max_tilt_deg))
         self.tan_half_vfov = (cam.height_px / cam.width_px) * math.tan(math.radians(cam.hfov_deg) / 2)
 
     # -- switching -----------------------------------------------------------------
@@ -110,7 +112,7 @@ class Mission:
                 I_E = self.relative_inertial.pid.integral
             self.inertial.pid.seed(I_E if seeding else np.zeros(2))
         if phase == Phase.DESCEND and old != Phase.DESCEND:
-            self.height_d_m = self._height(est)[0]
+            self.height_d_m = -float(est.p_Qp_M[2])  # TRACK -> DESCEND: the tag's height
         if phase != old:
             self.committed = False
         if phase == Phase.ACQUIRE and old != Phase.ACQUIRE:
@@ -186,26 +188,24 @@ class Mission:
         self.held = self._control(t_ns, est, height, climb, dt)
         return MissionStatus(self.held, change, None)
 
-    def _hold_descent(self, est: NavEstimate, height: float, horizontal_error: float) -> bool:
+    def _hold_descent(self, est: NavEstimate, height: float, climb: float, horizontal_error: float) -> bool:
         """Whether to hold the height this tick instead of descending.
 
         Above the final height: hold while the pad is off-centre by more than a fraction of the
         camera's half footprint at this height (``h tan(vfov/2)``), so the small tag stays in
         view. At the final height (touchdown timing, the paper's future work): commit to the
-        last, blind part only while the estimated deck climb rate ``v_E_Q.z + v_Qp_M.z`` is at
-        most ``max_deck_rise_mps``; once committed, keep going.
+        last, blind part only while the pad is that well centred and the estimated deck climb
+        rate ``v_E_Q.z - climb`` is at most ``max_deck_rise_mps``; once committed, keep going.
         """
         m = self.cfg_mission
+        allowed = max(m.descent_footprint_fraction * max(height, 0.0) * self.tan_half_vfov, 0.05)
         if height > m.final_descent_height_m:
-            allowed = m.descent_footprint_fraction * height * self.tan_half_vfov
-            return horizontal_error > min(2 * m.descent_threshold_m, max(allowed, 0.05))
+            return horizontal_error > min(2 * m.descent_threshold_m, allowed)
         if self.committed:
             return False
-        if not m.touchdown_timing:
-            self.committed, self.committed_ns = True, est.stamp_ns
-            return False
-        deck_climb = float(est.v_E_Q[2] + est.v_Qp_M[2])
-        self.committed = deck_climb <= m.max_deck_rise_mps
+        centred = horizontal_error <= allowed
+        deck_climb = float(est.v_E_Q[2]) - climb
+        self.committed = centred and (not m.touchdown_timing or deck_climb <= m.max_deck_rise_mps)
         if self.committed:
             self.committed_ns = est.stamp_ns
         return not self.committed
@@ -248,12 +248,14 @@ class Mission:
                 self.height_d_m = max(self.height_d_m, height) + m.descent_rate_mps * dt
                 climb_d = m.descent_rate_mps
             elif self.phase == Phase.DESCEND:
-                pause = self._hold_descent(est, height, horizontal_error)
-                if not pause:
-                    rate = m.final_descent_rate_mps if height <= m.final_descent_height_m else m.descent_rate_mps
-                    self.height_d_m -= rate * dt
+                if not self._hold_descent(est, height, climb, horizontal_error):
+                    rate = m.final_descent_rate_mps if self.committed else m.descent_rate_mps
+                    # committed: descend at the rate relative to the deck, no height error to wind up
+                    self.height_d_m = height if self.committed else self.height_d_m - rate * dt
                     climb_d = -rate
         u = saturate_norm(u, self.cfg_control.max_horizontal_accel_mps2)
+        if self.committed:  # the feet meet a tilting deck: no hard manoeuvres now
+            u = saturate_norm(u, GRAVITY_MPS2 * self.tan_touchdown_tilt)
         a_z = self.altitude.update(height, climb, self.height_d_m, climb_d, dt)
         roll, pitch, thrust = invert_command(u, a_z, self.mass, self.max_tilt)
         return AttitudeCommand(t_ns, roll, pitch, 0.0, thrust)

@@ -119,15 +119,32 @@ def _nav_deck(t_s, height_m, deck_climb_mps, rel_xy=(0.0, 0.0)):
     return dataclasses.replace(n, v_Qp_M=np.array([0.0, 0.0, deck_climb_mps]))  # quad vertical speed 0
 
 
-def test_touchdown_timing_waits_for_the_deck_to_stop_rising_then_commits():
-    m = _descending(0.8)
-    m.update(NS, _nav_deck(1.0, 0.8, +0.5))
-    assert m.height_d_m == 0.8 and not m.committed  # deck rising: hold
-    m.update(NS + NS // 20, _nav_deck(1.05, 0.8, -0.2))
-    assert m.committed and m.height_d_m < 0.8  # deck falling: commit
-    h = m.height_d_m
-    m.update(NS + NS // 10, _nav_deck(1.1, 0.78, +0.6))
-    assert m.height_d_m < h  # once committed, no hold
+def test_touchdown_timing_waits_for_the_deck_to_stop_rising_and_the_pad_to_centre_then_commits():
+    h = 0.9 * Scenario().mission.final_descent_height_m
+    hover = Scenario().quadrotor.mass_kg * 9.81
+    m = _descending(h)
+    m.update(NS, _nav_deck(1.0, h, +0.5))
+    assert m.height_d_m == h and not m.committed  # deck rising: hold
+    m.update(NS + NS // 20, _nav_deck(1.05, h, -0.2, rel_xy=(0.3, 0.0)))
+    assert m.height_d_m == h and not m.committed  # deck falling but the pad off-centre: hold
+    status = m.update(NS + NS // 10, _nav_deck(1.1, h, -0.2))
+    assert m.committed and status.command.thrust_N < hover  # centred, deck falling: commit and descend
+    m.update(NS + 3 * NS // 20, _nav_deck(1.15, h - 0.02, +0.6))
+    assert m.committed  # once committed, no hold (the deck now rises: the climb-rate loop brakes)
+
+
+def test_committed_descent_regulates_the_climb_rate_not_a_height_setpoint():
+    m = _descending(0.4)
+    m.update(NS, _nav_deck(1.0, 0.4, -0.2))
+    assert m.committed
+    rate = m.cfg_mission.final_descent_rate_mps
+    thrust = []
+    for k, climb in enumerate((0.0, -rate, -2 * rate)):  # quad climb relative to the deck: v_Qp_M.z = -climb
+        n = dataclasses.replace(_nav_deck(1.05 + 0.05 * k, 0.4, 0.0), v_Qp_M=np.array([0.0, 0.0, -climb]))
+        thrust.append(m.update(n.stamp_ns, n).command.thrust_N)
+        assert m.height_d_m == 0.4  # follows the estimated height: no error to wind up
+    hover = Scenario().quadrotor.mass_kg * 9.81
+    assert thrust[0] < hover and abs(thrust[1] - hover) < 0.05 * hover and thrust[2] > hover
 
 
 def test_descent_holds_while_the_pad_is_off_centre_for_the_footprint():
@@ -142,10 +159,10 @@ def test_descent_holds_while_the_pad_is_off_centre_for_the_footprint():
 
 
 def test_committed_final_descent_ignores_tag_loss_and_aborts_if_it_lasts():
-    m = _descending(0.9)
-    m.update(NS, _nav_deck(1.0, 0.9, -0.2))
+    m = _descending(0.45)
+    m.update(NS, _nav_deck(1.0, 0.45, -0.2))
     assert m.committed
-    lost = dataclasses.replace(_nav_deck(1.5, 0.7, 0.0), relative_valid=False)
+    lost = dataclasses.replace(_nav_deck(1.5, 0.3, 0.0), relative_valid=False)
     m.update(NS + NS // 2, lost)
     assert m.phase == Phase.DESCEND  # blind by design: no revert to acquisition
     late = dataclasses.replace(lost, stamp_ns=NS + int((m.cfg_mission.max_blind_s + 0.1) * NS))

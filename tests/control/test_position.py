@@ -79,4 +79,4 @@ def test_paper_gains_and_why_two_sets_are_retuned():
     # The paper's stage-B and stage-C gains, applied as accelerations, leave a nearly undamped
     # loop on a double integrator; the defaults keep K_p and raise the damping.
     assert _damping(0.2, 0.15, 0.85) < 0.05 and _damping(0.6, 0.3, 0.85) < 0.2
-    assert _damping(*c.inertial_gains) > 0.3 and _damping(*c.relative_gains) > 0.4
+    assert _damping(*c.inertial_gains) > 0.8 and _damping(*c.relative_gains) > 0.9

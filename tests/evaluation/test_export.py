@@ -21,11 +21,11 @@ evo_files = pytest.importorskip("evo.tools.file_interface")
 
 @pytest.fixture(scope="module")
 def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A short paper mission with the ekf: 70 s reaches the tag (stage C), ~3 s wall."""
+    """A short paper mission with the ekf: 80 s is well into stage C, ~3 s wall."""
     import dataclasses
 
     scn = load_scenario("paper")
-    scn = dataclasses.replace(scn, scenario=dataclasses.replace(scn.scenario, duration_s=70.0))
+    scn = dataclasses.replace(scn, scenario=dataclasses.replace(scn.scenario, duration_s=80.0))
     path = tmp_path_factory.mktemp("exp") / "run.mcap"
     with LogWriter(path, scenario_toml=dump_scenario(scn)) as w:
         run_mission(scn, estimator="ekf", seed=1, log=w)
