@@ -3,13 +3,15 @@
 Each sub-command lives in :mod:`shipnav.commands` as a module with
 ``add_parser(subparsers)`` (which sets ``func`` to its ``run(args) -> int``).
 Library errors (:class:`~shipnav.errors.ShipnavError`) become one line on stderr and
-a non-zero exit; Ctrl-C exits with 130.
+a non-zero exit; Ctrl-C exits with 130; a reader that goes away (``shipnav info --json LOG |
+head``) ends the command quietly with 141, as SIGPIPE would.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from shipnav import __version__
@@ -31,13 +33,27 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except ShipnavError as exc:
         print(f"shipnav {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print(f"shipnav {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _silence_stdout()
+        return 141
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not raise again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (AttributeError, ValueError, OSError):  # stdout is not a real file (captured)
+        pass
 
 
 if __name__ == "__main__":

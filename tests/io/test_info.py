@@ -90,3 +90,17 @@ def test_info_on_the_shared_rosbag2_bags(shared_ros2: Path, capsys: pytest.Captu
     assert (code, err) == (0, "")
     assert len(info["files"]) == 5 and info["message_count"] == 6074
     assert {t["name"]: t["count"] for t in info["topics"]}["AAA"] == 804
+
+
+def test_info_into_a_closed_pipe_ends_quietly(tmp_path: Path) -> None:
+    """`shipnav info --json LOG | head -1`: no BrokenPipe traceback, SIGPIPE's exit status."""
+    import subprocess
+    import sys
+
+    path = _log(tmp_path / "run.mcap")
+    code = "import sys; from shipnav.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen([sys.executable, "-c", code, "info", "--json", str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first byte is written
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in stderr and "BrokenPipe" not in stderr
