@@ -417,7 +417,12 @@ class FgoConfig(Section):
     heading_bias_walk_std_dps: float = param(
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
-    tag_robust_k: float = param(1.345, "Huber threshold of the tag factors", gt=0.0)
+    tag_robust_k: float = param(
+        4.0,
+        "Huber threshold of the tag factors, on the whitened 6-D residual's norm (gtsam reweights the whole residual: "
+        "an inlier's norm has median 2.3, so the scalar 1.345 down-weighted nearly every tag; 4.0: chi2(6) 98.6%)",
+        gt=0.0,
+    )
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
     heading_bias_prior_std_deg: float = param(30.0, "prior std of the heading bias at start (mean 0)", gt=0.0)
     ship_sideslip_std_mps: float = param(0.3, "prior on the ship's sideways (starboard) velocity at its centre of motion", gt=0.0)
@@ -428,7 +433,9 @@ class FgoConfig(Section):
     ship_linear_accel_psd: Vec3 = param(
         (0.02, 0.02, 1.0), "WNOA power spectral density of the ship's body acceleration (x, y, z)", gt=0.0, length=3
     )
-    marginalize_quantum_s: float = param(0.5, "smoother timestamps are quantised to this, so marginalisation is batched", gt=0.0)
+    marginalize_quantum_s: float = param(
+        1.0, "smoother timestamps are quantised to this, so marginalisation is batched (and falls on the relinearisation updates)", gt=0.0
+    )
     relinearize_threshold: float = param(0.05, "ISAM2 relinearisation threshold of rotations, rates and biases (rad)", gt=0.0)
     relinearize_threshold_m: float = param(
         1.0, "ISAM2 relinearisation threshold of positions and velocities (m, m/s); GPS biases (linear) never", gt=0.0
@@ -438,7 +445,7 @@ class FgoConfig(Section):
     max_speed_mps: float = param(60.0, "an estimated speed above this is a divergence: reset", gt=0.0)
     batch_iterations: int = param(8, "Gauss-Newton iterations of fgo-batch", ge=1)
     batch_causal_solve_every: int = param(
-        5, "fgo-batch's causal pass (initial values, tag gate) updates its smoother every this many keyframes", ge=1
+        10, "fgo-batch's causal pass (initial values, tag gate) updates its smoother every this many keyframes", ge=1
     )
 
 

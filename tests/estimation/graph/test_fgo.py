@@ -101,7 +101,12 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="figure not reached: measured 0.83 m worst horizontal drift through a 5 s dropout (pad on a 20 m lever arm; WNOA+GPS)",
+    reason=(
+        "figure not reached: measured 0.80 m worst horizontal drift through the 5 s dropout (seed 3; 0.72-0.81 m on seeds"
+        " 3/7/11), matching the estimator's own horizontal 1-sigma, which grows to 0.85 m: without tags the pad and the"
+        " quadrotor follow their GPS fixes, whose Gauss-Markov biases walk 0.29 m/sqrt(s) each (a tighter ship motion prior"
+        " shrank the covariance, not the drift)"
+    ),
 )
 def test_fgo_dropout_drift(scenario) -> None:
     run = make_run(scenario, seed=3, duration_s=20.0, tag_dropouts_s=((14.0, 19.0),))
