@@ -342,6 +342,7 @@ class ControlConfig(Section):
     max_horizontal_accel_mps2: float = param(5.0, "saturation of [u_x, u_y]", gt=0.0)
     integrator_limit_mps2: float = param(3.0, "anti-windup clamp on each integral term", gt=0.0)
     integrator_seeding: bool = param(True, "carry integrators across controller switches (paper)")
+    relative_error_limit_m: float = param(1.0, "stage C clips the relative position error to +- this per axis (approach speed ~ K_p/K_d times it)", gt=0.0)
     relative_feedback_frame: str = param("bfi", "stage-C feedback frame (ablation: 'inertial')", choices=("bfi", "inertial"))
 
 

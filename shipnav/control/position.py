@@ -142,10 +142,17 @@ class RelativeController:
 
     ``[u_x, u_y] = u_r + Rbar(psi) u_f`` where ``u_r = K_r,p Pbar_r + K_r,d Pbardot_r +
     K_r,i integral(Pbar_r)``: heading and GPS errors reach only the feed-forward.
+
+    shipnav's addition: ``Pbar_r`` is clipped to ``relative_error_limit_m`` per axis, so a pad
+    acquired metres off at the edge of the view is approached at about ``K_r,p / K_r,d`` times
+    that limit instead of at full tilt (which threw the tag out of the view), and the
+    integrator does not wind up on the transient.
     """
 
     def __init__(self, cfg: ControlConfig) -> None:
         self.pid = Pid(*cfg.relative_gains, size=2, limit=cfg.integrator_limit_mps2)
+        self.error_limit_m = cfg.relative_error_limit_m
 
     def update(self, p_Qp_M: np.ndarray, v_Qp_M: np.ndarray, u_f_Qp: np.ndarray, dt_s: float) -> np.ndarray:
-        return self.pid.update(p_Qp_M[:2], v_Qp_M[:2], dt_s) + u_f_Qp
+        e = np.clip(p_Qp_M[:2], -self.error_limit_m, self.error_limit_m)
+        return self.pid.update(e, v_Qp_M[:2], dt_s) + u_f_Qp

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from shipnav.config import ControlConfig
 from shipnav.control.pid import Pid
-from shipnav.control.position import GRAVITY_MPS2, drag_feedforward, invert_command
+from shipnav.control.position import GRAVITY_MPS2, RelativeController, drag_feedforward, invert_command
 from shipnav.control.rendezvous import intercept_closed_form, plan_intercept
 from shipnav.frames import R_from_euler_zyx
 
@@ -80,3 +80,19 @@ def test_paper_gains_and_why_two_sets_are_retuned():
     # loop on a double integrator; the defaults keep K_p and raise the damping.
     assert _damping(0.2, 0.15, 0.85) < 0.05 and _damping(0.6, 0.3, 0.85) < 0.2
     assert _damping(*c.inertial_gains) > 0.8 and _damping(*c.relative_gains) > 0.9
+
+
+def test_relative_controller_clips_the_error_so_a_far_pad_is_approached_gently():
+    cfg = ControlConfig()
+    limit = cfg.relative_error_limit_m
+    near, far = RelativeController(cfg), RelativeController(cfg)
+    zero = np.zeros(2)
+    u_near = near.update(np.array([limit, -limit, -8.0]), np.zeros(3), zero, 0.05)
+    u_far = far.update(np.array([4 * limit, -4 * limit, -8.0]), np.zeros(3), zero, 0.05)
+    np.testing.assert_allclose(u_far, u_near)  # P and I act on the clipped error
+    np.testing.assert_allclose(far.pid.integral, near.pid.integral)
+    kp, _, kd = cfg.relative_gains
+    # steady approach where K_p e_max balances K_d v: a walking pace, not full tilt
+    assert kp * limit / kd < 1.5
+    inside = RelativeController(cfg).update(np.array([0.5 * limit, 0.0, -8.0]), np.zeros(3), zero, 0.05)
+    assert inside[0] == pytest.approx(0.5 * kp * limit + cfg.relative_gains[1] * 0.5 * limit * 0.05)
