@@ -22,7 +22,7 @@ from gtsam.symbol_shorthand import X
 
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
-from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _state_from_values, insert_state, keys_of
+from shipnav.estimation.graph.model import GraphBuilder, KeyframeState, _first_line, _state_from_values, insert_state, keys_of
 from shipnav.records import EstimatorEvent, NavEstimate, Record
 
 __all__ = ["FgoBatchEstimator", "create_fgo_batch", "gauss_newton"]
@@ -99,7 +99,7 @@ class FgoBatchEstimator:
             solved, self.final_error = gauss_newton(graph, values, self.scenario.estimator.fgo.batch_iterations, ordering=ordering)
         except RuntimeError as exc:
             b._event(
-                b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({str(exc).splitlines()[0]}); using the causal estimates"
+                b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({_first_line(exc)}); using the causal estimates"
             )
             solved = values
         self._solved = {}

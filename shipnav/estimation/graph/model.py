@@ -204,6 +204,11 @@ def keys_of(k: int) -> list[int]:
     return [X(k), V(k), B(k), S(k), W(k), G(k), H(k), Y(k)]
 
 
+def _first_line(exc: BaseException) -> str:
+    """The first non-empty line of an exception's message (gtsam's start with a newline), else its type."""
+    return next((line.strip() for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+
+
 def _threshold_map(angle: float, metres: float) -> gtsam.ISAM2ThresholdMap:
     """ISAM2 relinearisation thresholds by symbol (see :class:`FixedLagSolver`)."""
     pose = np.array([angle] * 3 + [metres] * 3)
@@ -258,13 +263,13 @@ class FixedLagSolver:
             self.smoother.update(graph, values, quantised)
             return self.smoother.calculateEstimate()
         except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException and friends
-            raise SmootherError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+            raise SmootherError(_first_line(exc)) from None
 
     def covariance(self, keys: list[int]) -> np.ndarray:
         try:
             return np.asarray(self.smoother.getISAM2().jointMarginalCovariance(keys).fullMatrix())
         except RuntimeError as exc:
-            raise SmootherError(str(exc).splitlines()[0]) from None
+            raise SmootherError(_first_line(exc)) from None
 
 
 @dataclass(slots=True)

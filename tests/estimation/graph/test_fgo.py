@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
+import gtsam
 import numpy as np
 import pytest
 
 from shipnav.estimation.base import create_estimator
-from shipnav.estimation.graph.model import SmootherError
+from shipnav.estimation.graph.model import FixedLagSolver, SmootherError
 from shipnav.frames import rot_z, yaw_from_R
 from shipnav.records import ImuSample, TagDetections
 
@@ -148,6 +149,19 @@ def test_fgo_resets_on_smoother_failure(scenario, monkeypatch) -> None:
     assert len(resets) == 1 and "injected" in resets[0].detail
     assert rows[-1, 0] > 11.0  # the run went on
     assert _rms(rows[rows[:, 0] > 9.0, 2]) < 0.15
+
+
+def test_smoother_error_quotes_the_first_line_of_gtsam_s_message() -> None:
+    """gtsam's exception messages start with a newline: the reset event must not read 'smoother failure ()'."""
+
+    class Failing:
+        def update(self, *args):
+            raise RuntimeError("\nIndeterminate linear system detected while working near variable\n8646911284551352320 (Symbol: x0).")
+
+    solver = FixedLagSolver(3.0, 1.0, 0.05, 10, 1.0)
+    solver.smoother = Failing()
+    with pytest.raises(SmootherError, match=r"^Indeterminate linear system detected while working near variable$"):
+        solver.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), {})
 
 
 def test_fgo_without_tags_runs_gps_imu_only(scenario) -> None:
