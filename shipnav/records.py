@@ -210,9 +210,7 @@ class NavEstimate:
     relative state in BFI (``p_Qp_M``: the pad's position in Qp, the paper's P_r, and its
     rate ``v_Qp_M``), the heading bias and GPS biases, covariances (position then
     velocity, 6x6), and ``relative_valid``: whether the relative estimate is currently
-    usable (tag seen recently); ``last_tag_ns``: exposure time of the newest tag detection
-    the relative estimate has used (None before the first), so a consumer can tell a fresh
-    relative estimate from a coasting one.
+    usable (tag seen recently).
     """
 
     stamp_ns: int
@@ -233,7 +231,6 @@ class NavEstimate:
     heading_bias_var_rad2: float = 0.0
     R_Qp_M: np.ndarray = field(default_factory=lambda: np.eye(3))  # pad attitude in BFI
     inertial_valid: bool = True
-    last_tag_ns: int | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -135,7 +135,6 @@ class EkfEstimator:
             heading_bias_var_rad2=self._heading_var,
             R_Qp_M=R_Qp_M,
             inertial_valid=self.ship.kf.initialised,
-            last_tag_ns=rel.last_tag_ns,
         )
 
     def drain_events(self) -> list[EstimatorEvent]:

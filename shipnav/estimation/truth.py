@@ -77,7 +77,6 @@ class TruthEstimator:
             gps_bias_quad_E_m=np.zeros(3) if bias is None else bias.gps_bias_quad_E_m.copy(),
             gps_bias_ship_E_m=np.zeros(3) if bias is None else bias.gps_bias_ship_E_m.copy(),
             R_Qp_M=R_Qp_E @ ship.T_E_M.R,
-            last_tag_ns=self._last_detection_ns,
         )
 
     def drain_events(self) -> list[EstimatorEvent]:

@@ -125,9 +125,8 @@ class FgoBatchEstimator:
         i = bisect.bisect_left(b.accepted_tag_ns, stamp_ns)
         near = [b.accepted_tag_ns[j] for j in (i - 1, i) if 0 <= j < len(b.accepted_tag_ns)]
         valid = any(abs(t - stamp_ns) <= timeout for t in near)
-        before = b.accepted_tag_ns[bisect.bisect_right(b.accepted_tag_ns, stamp_ns) - 1] if near and b.accepted_tag_ns[0] <= stamp_ns else None
         fields = {f: getattr(est, f) for f in est.__slots__}  # type: ignore[attr-defined]
-        fields.update(relative_valid=valid, last_tag_ns=before, cov_quad=np.zeros((6, 6)), cov_ship=np.zeros((6, 6)), cov_relative=np.zeros((6, 6)))
+        fields.update(relative_valid=valid, cov_quad=np.zeros((6, 6)), cov_ship=np.zeros((6, 6)), cov_relative=np.zeros((6, 6)))
         fields["heading_bias_var_rad2"] = 0.0
         return NavEstimate(**fields)
 

@@ -735,7 +735,6 @@ class GraphBuilder:
             p_Qp_M=p_rel,
             v_Qp_M=v_rel,
             relative_valid=bool(relative_valid),
-            last_tag_ns=self.last_tag_ns,
             heading_bias_rad=st.heading_bias,
             gps_bias_quad_E_m=st.gps_bias_quad,
             gps_bias_ship_E_m=st.gps_bias_ship,
