@@ -419,9 +419,9 @@ class FgoConfig(Section):
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
     tag_robust_k: float = param(
-        4.0,
-        "Huber threshold of the tag factors, on the whitened 6-D residual's norm (gtsam reweights the whole residual: "
-        "an inlier's norm has median 2.3, so the scalar 1.345 down-weighted nearly every tag; 4.0: chi2(6) 98.6%)",
+        1.345,
+        "Huber threshold of the tag factors; gtsam applies it to the whitened 6-D residual's norm (median 2.3 for an inlier), "
+        "so it down-weights nearly every tag: k = 4 brings the relative NEES from ~1.3 to ~2.2 but the RMS up ~15%",
         gt=0.0,
     )
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
@@ -447,6 +447,9 @@ class FgoConfig(Section):
     batch_iterations: int = param(8, "Gauss-Newton iterations of fgo-batch", ge=1)
     batch_causal_solve_every: int = param(
         10, "fgo-batch's causal pass (initial values, tag gate) updates its smoother every this many keyframes", ge=1
+    )
+    batch_tag_passes: int = param(
+        1, "fgo-batch solves, each with the tag factors rebuilt from the previous solution (the first: the causal pass's)", ge=1
     )
 
 

@@ -1,10 +1,14 @@
 """``fgo-batch``: the graph of :mod:`shipnav.estimation.graph.model` solved over the whole log.
 
 Offline smoothing, the reference for comparisons. A causal pass (the ``fgo`` fixed-lag
-smoother) builds every factor and provides the initial values; then the whole graph is
+smoother, updated every ``[estimator.fgo] batch_causal_solve_every`` keyframes) builds
+every factor and provides the initial values; then the whole graph is
 solved by Gauss-Newton iterations driven from Python (``linearize`` + sparse QR
 elimination in chronological order + ``retract``): gtsam's own optimisers copy the whole Values at every Python
-``CustomFactor`` call, which is O(n) per factor and ruinous over a long log.
+``CustomFactor`` call, which is O(n) per factor and ruinous over a long log. A tag
+factor's motion compensation depends on the keyframe's states (:class:`~shipnav.estimation.graph.model.TagRecord`):
+the solve is repeated ``batch_tag_passes`` times, each with the tag factors rebuilt from
+the previous solution (the first from the causal pass's smoothed states).
 
 Through the :class:`~shipnav.estimation.base.Estimator` protocol it is a smoother, not
 a filter: ``estimate(stamp)`` solves (lazily, once per new data) the graph of everything
@@ -85,8 +89,13 @@ class FgoBatchEstimator:
             return
         values = gtsam.Values(b.all_values)  # initial guesses, then the causal pass's latest estimates
         values.insert(b.pending.values)  # keyframes since the causal pass's last smoother update
-        graph = gtsam.NonlinearFactorGraph(b.all_factors)
-        graph.push_back(b.pending.graph)
+        # every factor but the tags, which are rebuilt from b.tag_records with the twist being solved for
+        graph = gtsam.NonlinearFactorGraph()
+        for factors in (b.all_factors, b.pending.graph):
+            for i in range(factors.size()):
+                factor = factors.at(i)
+                if factor is not None and not isinstance(factor, gtsam.BetweenFactorPose3):
+                    graph.add(factor)
         for st in b.history.values():
             if values.exists(X(st.k)):
                 insert_state(values, st, update=True)
@@ -95,8 +104,13 @@ class FgoBatchEstimator:
             for key in keys_of(k):
                 if values.exists(key):
                     ordering.push_back(key)
+        solved = values
         try:
-            solved, self.final_error = gauss_newton(graph, values, self.scenario.estimator.fgo.batch_iterations, ordering=ordering)
+            for _ in range(self.scenario.estimator.fgo.batch_tag_passes):
+                with_tags = gtsam.NonlinearFactorGraph(graph)
+                for record in b.tag_records:
+                    with_tags.add(record.factor(solved))
+                solved, self.final_error = gauss_newton(with_tags, solved, self.scenario.estimator.fgo.batch_iterations, ordering=ordering)
         except RuntimeError as exc:
             b._event(
                 b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({_first_line(exc)}); using the causal estimates"

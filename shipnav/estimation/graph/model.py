@@ -54,7 +54,7 @@ from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, skew, yaw_f
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
 
-__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SmootherError", "ship_twist_information"]
+__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SmootherError", "TagRecord", "ship_twist_information"]
 
 NS = 1_000_000_000
 GRAVITY_MPS2 = 9.81
@@ -272,6 +272,42 @@ class FixedLagSolver:
             raise SmootherError(_first_line(exc)) from None
 
 
+def _delta_from_pim(
+    pim: gtsam.PreintegratedImuMeasurements, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, imu_bias: gtsam.imuBias.ConstantBias
+) -> gtsam.Pose3:
+    """``T_Qk_Qe`` predicted by ``pim`` from the keyframe state (it depends on the velocity and the gravity direction)."""
+    return T_E_Q.between(pim.predict(gtsam.NavState(T_E_Q, np.asarray(v_E_Q, dtype=float)), imu_bias).pose())
+
+
+@dataclass(frozen=True, slots=True)
+class TagRecord:
+    """An accepted tag factor before its motion compensation, ``Z = T_Qk_Qe T_Qe_Me Exp(w_k dt)^-1``.
+
+    The detection ``T_Qe_Me``, the IMU samples from keyframe ``k`` to the exposure
+    (``pim``, None when they coincide) and ``dt`` are fixed; the compensation depends on the
+    keyframe's velocity, attitude, IMU bias and pad twist ``w_k``, which are estimates, so
+    ``fgo-batch`` rebuilds the factor from smoothed states (:meth:`factor`) instead of keeping
+    the causal pass's (a heave rate stale by 0.5 m/s puts 5 cm into a tag 0.1 s after its keyframe).
+    """
+
+    k: int
+    pim: gtsam.PreintegratedImuMeasurements | None
+    T_Qe_Me: gtsam.Pose3
+    dt_s: float
+    noise: gtsam.noiseModel.Base
+
+    def measurement(self, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, imu_bias: gtsam.imuBias.ConstantBias, twist_M: np.ndarray) -> gtsam.Pose3:
+        D_q = gtsam.Pose3() if self.pim is None else _delta_from_pim(self.pim, T_E_Q, v_E_Q, imu_bias)
+        D_s = gtsam.Pose3.Expmap(np.asarray(twist_M, dtype=float) * self.dt_s)
+        return D_q.compose(self.T_Qe_Me).compose(D_s.inverse())
+
+    def factor(self, values: gtsam.Values) -> gtsam.BetweenFactorPose3:
+        """The tag factor compensated with the states of keyframe ``k`` in ``values``."""
+        k = self.k
+        Z = self.measurement(values.atPose3(X(k)), values.atVector(V(k)), values.atConstantBias(B(k)), values.atVector(W(k)))
+        return gtsam.BetweenFactorPose3(X(k), S(k), Z, self.noise)
+
+
 @dataclass(slots=True)
 class _PendingTag:
     stamp_ns: int
@@ -319,6 +355,7 @@ class GraphBuilder:
         self.update_times_s: list[float] = []
         self.n_resets = 0
         self.accepted_tag_ns: list[int] = []
+        self.tag_records: list[TagRecord] = []  # record_all: each accepted tag factor, to rebuild it (TagRecord)
         self._reset_state()
 
     # ------------------------------------------------------------------ state
@@ -593,10 +630,11 @@ class GraphBuilder:
             self._add_tag(k, st, tag)
         self.wait_tags = keep_tags
 
-    def _quad_delta(self, st: KeyframeState, stamp_ns: int) -> gtsam.Pose3:
-        """``T_Qk_Qe``: quadrotor motion from keyframe ``k`` to ``stamp_ns``, from buffered IMU samples."""
+    def _quad_pim(self, st: KeyframeState, stamp_ns: int) -> gtsam.PreintegratedImuMeasurements | None:
+        """The buffered IMU samples from keyframe ``k`` to ``stamp_ns``, preintegrated (None: no motion);
+        :class:`TagRecord` turns them into ``T_Qk_Qe``."""
         if stamp_ns <= st.stamp_ns:
-            return gtsam.Pose3()
+            return None
         pim = gtsam.PreintegratedImuMeasurements(self.noise.imu_params, st.imu_bias)
         t = st.stamp_ns
         for imu in self.imu_buffer:
@@ -609,15 +647,18 @@ class GraphBuilder:
                 break
         if t < stamp_ns and self.last_imu is not None:
             pim.integrateMeasurement(self.last_imu.specific_force_Q_mps2, self.last_imu.gyro_Q_radps, (stamp_ns - t) / NS)
-        nav = pim.predict(gtsam.NavState(st.T_E_Q, st.v_E_Q), st.imu_bias)
-        return st.T_E_Q.between(nav.pose())
+        return pim
 
     def _add_tag(self, k: int, st: KeyframeState, tag: _PendingTag) -> None:
         """Tag factor at keyframe ``k``: ``T_Qk_Mk = T_Qk_Qe T_Qe_Me T_Me_Mk`` (exposure ``e``), gated."""
         dt = (tag.stamp_ns - st.stamp_ns) / NS
-        D_q = self._quad_delta(st, tag.stamp_ns)
-        D_s = gtsam.Pose3.Expmap(st.twist_M * dt)
-        Z = D_q.compose(gtsam.Pose3(gtsam.Rot3(tag.T_Q_M.R), tag.T_Q_M.p)).compose(D_s.inverse())
+        pim = self._quad_pim(st, tag.stamp_ns)
+        T_Qe_Me = gtsam.Pose3(gtsam.Rot3(tag.T_Q_M.R), tag.T_Q_M.p)
+        noise = gtsam.noiseModel.Robust.Create(
+            gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k), _sigmas(self.noise.tag_sigmas)
+        )
+        record = TagRecord(k, pim, T_Qe_Me, dt, noise)
+        Z = record.measurement(st.T_E_Q, st.v_E_Q, st.imu_bias, st.twist_M)
         Z_hat = st.T_E_Q.between(st.T_E_M)
         r = gtsam.Pose3.Logmap(Z_hat.between(Z))
         P = np.diag(self.noise.tag_sigmas**2)
@@ -635,14 +676,12 @@ class GraphBuilder:
             self._event(tag.stamp_ns, "tag_gate", f"tag {tag.tag_id} rejected: d2 {d2:.1f} > {self.gate_d2:.1f}")
             return
         self._event(tag.stamp_ns, "tag_gate", f"tag {tag.tag_id} accepted: d2 {d2:.1f}")
-        noise = gtsam.noiseModel.Robust.Create(
-            gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k), _sigmas(self.noise.tag_sigmas)
-        )
         self.pending.graph.add(gtsam.BetweenFactorPose3(X(k), S(k), Z, noise))
         if self.last_tag_ns is None or tag.stamp_ns > self.last_tag_ns:
             self.last_tag_ns = tag.stamp_ns
         if self.record_all:
             self.accepted_tag_ns.append(tag.stamp_ns)
+            self.tag_records.append(record)
 
     # ------------------------------------------------------------------ solve
     def _solve(self, stamp_ns: int) -> None:
