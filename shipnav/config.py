@@ -432,7 +432,11 @@ class FgoConfig(Section):
         (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
     )
     ship_linear_accel_psd: Vec3 = param(
-        (0.02, 0.02, 1.0), "WNOA power spectral density of the ship's body acceleration (x, y, z)", gt=0.0, length=3
+        (0.002, 0.002, 0.3),
+        "WNOA power spectral density of the ship's body acceleration (x, y, z); calibrated on the relative-position NEES "
+        "of paper-scenario logs (0.02, 0.02, 1.0: NEES 1.3)",
+        gt=0.0,
+        length=3,
     )
     marginalize_quantum_s: float = param(
         1.0, "smoother timestamps are quantised to this, so marginalisation is batched (and falls on the relinearisation updates)", gt=0.0

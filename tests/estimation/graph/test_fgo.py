@@ -103,10 +103,10 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "figure not reached: measured 0.80 m worst horizontal drift through the 5 s dropout (seed 3; 0.72-0.81 m on seeds"
-        " 3/7/11), matching the estimator's own horizontal 1-sigma, which grows to 0.85 m: without tags the pad and the"
-        " quadrotor follow their GPS fixes, whose Gauss-Markov biases walk 0.29 m/sqrt(s) each (a tighter ship motion prior"
-        " shrank the covariance, not the drift)"
+        "figure not reached: measured 0.79 m worst horizontal drift through the 5 s dropout (seed 3; 0.64-0.81 m on seeds"
+        " 3/7/11): without tags the pad and the quadrotor follow their GPS fixes, whose Gauss-Markov biases walk"
+        " 0.29 m/sqrt(s) each; the estimator's horizontal 1-sigma grows only to 0.52 m (0.85 m with the ship PSD of"
+        " before the NEES calibration, which did not change the drift)"
     ),
 )
 def test_fgo_dropout_drift(scenario) -> None:
