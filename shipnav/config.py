@@ -421,7 +421,7 @@ class FgoConfig(Section):
     tag_robust_k: float = param(
         1.345,
         "Huber threshold of the tag factors; gtsam applies it to the whitened 6-D residual's norm (median 2.3 for an inlier), "
-        "so it down-weights nearly every tag: k = 4 brings the relative NEES from ~1.3 to ~2.2 but the RMS up ~15%",
+        "so it down-weights nearly every tag (with the earlier ship PSD, k = 4 raised the relative NEES 1.3 -> 2.2 and the RMS ~15%)",
         gt=0.0,
     )
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
