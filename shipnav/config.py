@@ -358,7 +358,7 @@ class MissionConfig(Section):
     descent_rate_mps: float = param(0.4, "descent speed relative to the deck", gt=0.0)
     final_descent_height_m: float = param(0.5, "at this height above the deck, wait for the touchdown timing, then descend without holding", ge=0.0)
     descent_footprint_fraction: float = param(
-        0.4, "above the final height, pause descending while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
+        0.3, "pause descending (and at the final height, do not commit) while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
     )
     final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck once committed to touchdown", gt=0.0)
     touchdown_timing: bool = param(True, "commit to touchdown only while the deck is not rising fast (estimated deck heave)")
@@ -366,8 +366,8 @@ class MissionConfig(Section):
     touchdown_max_tilt_deg: float = param(11.0, "once committed to touchdown, the horizontal command is limited to this tilt", gt=0.0, lt=90.0)
     max_blind_s: float = param(2.0, "abort (climb, retry) if the committed final descent has not touched down after this long", gt=0.0)
     max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
-    search_radius_m: float = param(6.0, "radius of the search pattern around the ship estimate", ge=0.0)
-    search_period_s: float = param(20.0, "period of one search circle", gt=0.0)
+    search_radius_m: float = param(6.0, "radius of the search spiral's first turn around the ship estimate, and its growth per turn", ge=0.0)
+    search_period_s: float = param(20.0, "the search flies at the speed of one first-turn circle in this time", gt=0.0)
     acquire_timeout_s: float = param(40.0, "abort if the tag is not acquired within this time in B", gt=0.0)
     abort_climb_m: float = param(5.0, "climb this far above the acquisition altitude on abort", ge=0.0)
     max_retries: int = param(2, "aborts allowed before the mission ends as aborted", ge=0)

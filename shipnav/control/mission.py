@@ -20,8 +20,11 @@ relative control ``I_r = Rbar(psi) I_E``; back, ``I_E = Rbar(psi)^T I_r``; from
 rendezvous to acquisition ``I_E = Rbar(xi)^T [I_at, I_ct]``. With seeding disabled they
 restart from zero.
 
-While a tag is not seen in B, the set-point circles the ship estimate (a search pattern)
-after a short wait.
+While a tag is not seen in B, the set-point spirals out around the ship estimate after a
+short wait (a search pattern): an Archimedean spiral whose radius grows by
+``search_radius_m`` per turn, flown at the ground speed of a ``search_radius_m`` circle in
+``search_period_s``. The GPS-only relative position is metres off (two GPS biases), so a
+fixed circle could miss the pad for good.
 """
 
 from __future__ import annotations
@@ -90,6 +93,7 @@ class Mission:
         self.started = False
         self.committed = False  # the final, blind descent has begun (at committed_ns)
         self.committed_ns = 0
+        self.search_theta = 0.0  # angle along the search spiral (ACQUIRE)
         cam = scenario.camera
         self.tan_touchdown_tilt = math.tan(math.radians(m.touchdown_max_tilt_deg))
         self.tan_half_vfov = (cam.height_px / cam.width_px) * math.tan(math.radians(cam.hfov_deg) / 2)
@@ -117,6 +121,7 @@ class Mission:
             self.committed = False
         if phase == Phase.ACQUIRE and old != Phase.ACQUIRE:
             self.height_d_m = self.cfg_mission.acquisition_altitude_m
+            self.search_theta = 0.0
         self.phase = phase
         self.phase_start_ns = t_ns
         return MissionPhase(t_ns, phase, detail)
@@ -188,6 +193,20 @@ class Mission:
         self.held = self._control(t_ns, est, height, climb, dt)
         return MissionStatus(self.held, change, None)
 
+    def _search_step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the search spiral ``r = R0 (1 + theta / 2 pi)`` by ``dt``; its offset and velocity."""
+        m = self.cfg_mission
+        r0 = m.search_radius_m
+        speed = 2 * math.pi * r0 / m.search_period_s
+        radius = r0 * (1 + self.search_theta / (2 * math.pi))
+        rate = speed / radius
+        self.search_theta += rate * dt
+        c, s = math.cos(self.search_theta), math.sin(self.search_theta)
+        radius = r0 * (1 + self.search_theta / (2 * math.pi))
+        offset = radius * np.array([c, s])
+        v_offset = radius * rate * np.array([-s, c]) + (r0 / (2 * math.pi)) * rate * np.array([c, s])
+        return offset, v_offset
+
     def _hold_descent(self, est: NavEstimate, height: float, climb: float, horizontal_error: float) -> bool:
         """Whether to hold the height this tick instead of descending.
 
@@ -227,10 +246,9 @@ class Mission:
             target, v_target = est.p_E_S[:2].copy(), est.v_E_S[:2].copy()
             in_phase_s = (t_ns - self.phase_start_ns) / NS
             if self.phase == Phase.ACQUIRE and in_phase_s > SEARCH_DELAY_S and m.search_radius_m > 0:
-                w = 2 * math.pi / m.search_period_s
-                a = w * (in_phase_s - SEARCH_DELAY_S)
-                target += m.search_radius_m * np.array([math.cos(a), math.sin(a)])
-                v_target += m.search_radius_m * w * np.array([-math.sin(a), math.cos(a)])
+                offset, v_offset = self._search_step(dt)
+                target += offset
+                v_target += v_offset
             if self.phase == Phase.ABORT:
                 self.height_d_m = self.abort_target_m
             u_f = drag_feedforward(Rbar(psi) @ v_target, self.drag, self.mass)

@@ -2,6 +2,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from shipnav.config import Scenario
 from shipnav.control.mission import Mission
@@ -180,3 +181,18 @@ def test_descent_backs_off_upwards_while_the_relative_height_is_uncertain():
     certain = _descending(2.0)
     certain.update(NS, uncertain)
     assert certain.height_d_m < 2.0
+
+
+def test_search_spirals_out_at_a_constant_ground_speed():
+    m = Mission(Scenario())
+    r0, period = m.cfg_mission.search_radius_m, m.cfg_mission.search_period_s
+    speed = 2 * math.pi * r0 / period
+    radii, speeds = [], []
+    for _ in range(int(3 * period / 0.1)):
+        offset, v = m._search_step(0.1)
+        radii.append(float(np.hypot(*offset)))
+        speeds.append(float(np.hypot(*v)))
+    assert radii[0] == pytest.approx(r0, rel=0.05)
+    assert np.all(np.diff(radii) > 0)  # always outwards
+    assert m.search_theta > 2 * math.pi and radii[-1] > 2 * r0  # more than a turn, past twice the first radius
+    np.testing.assert_allclose(speeds, speed, rtol=0.02)  # the radial drift adds < 2%
