@@ -364,7 +364,7 @@ class MissionConfig(Section):
     touchdown_timing: bool = param(True, "commit to touchdown only while the deck is not rising fast (estimated deck heave)")
     max_height_std_m: float = param(0.1, "above the final height, climb back while the relative height std exceeds this (tag lost)", gt=0.0)
     touchdown_max_tilt_deg: float = param(11.0, "once committed to touchdown, the horizontal command is limited to this tilt", gt=0.0, lt=90.0)
-    max_blind_s: float = param(2.0, "abort (climb, retry) if the committed final descent has not touched down after this long", gt=0.0)
+    max_blind_s: float = param(2.0, "if the committed final descent has not touched down after this long, un-commit and back off until the tag is seen", gt=0.0)
     max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
     search_radius_m: float = param(6.0, "radius of the search spiral's first turn around the ship estimate, and its growth per turn", ge=0.0)
     search_period_s: float = param(20.0, "the search flies at the speed of one first-turn circle in this time", gt=0.0)

@@ -168,7 +168,8 @@ class Mission:
             elif self.phase == Phase.TRACK and horizontal_error < m.descent_threshold_m:
                 new = (Phase.DESCEND, f"relative error {horizontal_error:.2f} m")
             elif self.phase == Phase.DESCEND and self.committed and t_ns - self.committed_ns > int(m.max_blind_s * NS):
-                new = (Phase.ABORT, f"no touchdown {m.max_blind_s:g} s into the final descent")
+                self.committed = False  # the deck fell away under a coasting estimate: back off until the tag is seen
+                new = (Phase.DESCEND, f"no touchdown {m.max_blind_s:g} s into the final descent: backing off")
             elif self.phase == Phase.DESCEND and est.relative_valid and height < 1.0 and horizontal_error > self.scn.touchdown.pad_radius_m:
                 new = (Phase.ABORT, f"pad {horizontal_error:.2f} m off at {height:.2f} m")
         elif self.phase == Phase.ABORT and height > self.abort_target_m - 0.5:

@@ -159,16 +159,21 @@ def test_descent_holds_while_the_pad_is_off_centre_for_the_footprint():
     assert m2.height_d_m == 3.0
 
 
-def test_committed_final_descent_ignores_tag_loss_and_aborts_if_it_lasts():
+def test_committed_final_descent_ignores_tag_loss_and_backs_off_if_it_lasts():
     m = _descending(0.45)
     m.update(NS, _nav_deck(1.0, 0.45, -0.2))
     assert m.committed
-    lost = dataclasses.replace(_nav_deck(1.5, 0.3, 0.0), relative_valid=False)
+    cov = np.zeros((6, 6))
+    cov[2, 2] = (3 * m.cfg_mission.max_height_std_m) ** 2
+    lost = dataclasses.replace(_nav_deck(1.5, 0.3, 0.0), relative_valid=False, cov_relative=cov)
     m.update(NS + NS // 2, lost)
     assert m.phase == Phase.DESCEND  # blind by design: no revert to acquisition
     late = dataclasses.replace(lost, stamp_ns=NS + int((m.cfg_mission.max_blind_s + 0.1) * NS))
     status = m.update(late.stamp_ns, late)
-    assert m.phase == Phase.ABORT and "final descent" in status.phase_change.detail
+    assert m.phase == Phase.DESCEND and "backing off" in status.phase_change.detail and not m.committed
+    h = m.height_d_m
+    m.update(late.stamp_ns + NS // 20, dataclasses.replace(late, stamp_ns=late.stamp_ns + NS // 20))
+    assert m.height_d_m > h  # climbs while the height is uncertain, to see the tag again
 
 
 def test_descent_backs_off_upwards_while_the_relative_height_is_uncertain():
