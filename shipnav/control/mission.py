@@ -208,14 +208,14 @@ class Mission:
         v_offset = radius * rate * np.array([-s, c]) + (r0 / (2 * math.pi)) * rate * np.array([c, s])
         return offset, v_offset
 
-    def _hold_descent(self, est: NavEstimate, height: float, climb: float, horizontal_error: float) -> bool:
+    def _hold_descent(self, est: NavEstimate, height: float, horizontal_error: float) -> bool:
         """Whether to hold the height this tick instead of descending.
 
         Above the final height: hold while the pad is off-centre by more than a fraction of the
         camera's half footprint at this height (``h tan(vfov/2)``), so the small tag stays in
-        view. At the final height (touchdown timing, the paper's future work): commit to the
-        last, blind part only while the pad is that well centred and the estimated deck climb
-        rate ``v_E_Q.z - climb`` is at most ``max_deck_rise_mps``; once committed, keep going.
+        view. At the final height (touchdown timing, the paper's future work): commit to
+        touchdown only while the pad is that well centred and the estimated deck climb rate
+        ``v_E_Q.z + v_Qp_M.z`` is at most ``max_deck_rise_mps``; once committed, keep going.
         """
         m = self.cfg_mission
         allowed = max(m.descent_footprint_fraction * max(height, 0.0) * self.tan_half_vfov, 0.05)
@@ -224,7 +224,7 @@ class Mission:
         if self.committed:
             return False
         centred = horizontal_error <= allowed
-        deck_climb = float(est.v_E_Q[2]) - climb
+        deck_climb = float(est.v_E_Q[2] + est.v_Qp_M[2])
         self.committed = centred and (not m.touchdown_timing or deck_climb <= m.max_deck_rise_mps)
         if self.committed:
             self.committed_ns = est.stamp_ns
@@ -267,7 +267,7 @@ class Mission:
                 self.height_d_m = max(self.height_d_m, height) + m.descent_rate_mps * dt
                 climb_d = m.descent_rate_mps
             elif self.phase == Phase.DESCEND:
-                if not self._hold_descent(est, height, climb, horizontal_error):
+                if not self._hold_descent(est, height, horizontal_error):
                     rate = m.final_descent_rate_mps if self.committed else m.descent_rate_mps
                     # committed: descend at the rate relative to the deck, no height error to wind up
                     self.height_d_m = height if self.committed else self.height_d_m - rate * dt
