@@ -28,7 +28,7 @@ def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     scn = dataclasses.replace(scn, scenario=dataclasses.replace(scn.scenario, duration_s=80.0))
     path = tmp_path_factory.mktemp("exp") / "run.mcap"
     with LogWriter(path, scenario_toml=dump_scenario(scn)) as w:
-        run_mission(scn, estimator="ekf", seed=1, log=w)
+        run_mission(scn, estimator="ekf", seed=0, log=w)
     return path
 
 

@@ -18,7 +18,7 @@ def log(tmp_path_factory):
     scn = dataclasses.replace(scn, scenario=dataclasses.replace(scn.scenario, duration_s=75.0))
     path = tmp_path_factory.mktemp("plot") / "run.mcap"
     with LogWriter(path, scenario_toml=dump_scenario(scn), metadata={"estimator": "ekf"}) as writer:
-        result = run_mission(scn, estimator="ekf", seed=1, log=writer)
+        result = run_mission(scn, estimator="ekf", seed=0, log=writer)
     return path, result.summary()
 
 

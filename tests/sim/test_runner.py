@@ -15,7 +15,7 @@ SUMMARY_KEYS = {"scenario", "seed", "estimator", "outcome", "landed", "touchdown
 
 
 def test_truth_oracle_lands_on_the_moving_deck():
-    result = run_mission(load_scenario("paper"), estimator="truth", seed=1)
+    result = run_mission(load_scenario("paper"), estimator="truth", seed=0)
     s = result.summary()
     assert s["outcome"] == "landed", s["phases"]
     assert s["touchdown"]["horizontal_error_m"] < 1.0 and s["touchdown"]["vertical_speed_mps"] < 1.0
