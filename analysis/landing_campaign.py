@@ -60,8 +60,16 @@ def main() -> None:
     if args.per_seed:
         for r in results:
             td = r["touchdown"]
-            where = "" if td["t_s"] is None else f" at {td['t_s']:.1f} s: {td['horizontal_error_m']:.3f} m off, {td['vertical_speed_mps']:.2f} m/s"
-            rms = ", ".join(f"{p} {r['rms'][p]['relative_estimate_m']:.3f}" for p in ("track", "descend") if (r["rms"].get(p) or {}).get("relative_estimate_m") is not None)
+            where = (
+                ""
+                if td["t_s"] is None
+                else f" at {td['t_s']:.1f} s: {td['horizontal_error_m']:.3f} m off, {td['vertical_speed_mps']:.2f} m/s"
+            )
+            rms = ", ".join(
+                f"{p} {r['rms'][p]['relative_estimate_m']:.3f}"
+                for p in ("track", "descend")
+                if (r["rms"].get(p) or {}).get("relative_estimate_m") is not None
+            )
             print(f"  seed {r['seed']}: {r['outcome']}{where}; stage-C relative estimate RMS {rms or 'n/a'} m")
     print(f"scenario {args.scenario}, estimator {args.estimator}, {len(results)} seeds, overrides {sets or 'none'}")
     print(f"  landed {landed}/{len(results)} = {landed / len(results):.0%} (Wilson 95% {lo:.0%}-{hi:.0%})")

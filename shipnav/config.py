@@ -342,7 +342,9 @@ class ControlConfig(Section):
     max_horizontal_accel_mps2: float = param(5.0, "saturation of [u_x, u_y]", gt=0.0)
     integrator_limit_mps2: float = param(3.0, "anti-windup clamp on each integral term", gt=0.0)
     integrator_seeding: bool = param(True, "carry integrators across controller switches (paper)")
-    relative_error_limit_m: float = param(1.0, "stage C clips the relative position error to +- this per axis (approach speed ~ K_p/K_d times it)", gt=0.0)
+    relative_error_limit_m: float = param(
+        1.0, "stage C clips the relative position error to +- this per axis (approach speed ~ K_p/K_d times it)", gt=0.0
+    )
     relative_feedback_frame: str = param("bfi", "stage-C feedback frame (ablation: 'inertial')", choices=("bfi", "inertial"))
 
 
@@ -356,17 +358,27 @@ class MissionConfig(Section):
     tag_loss_timeout_s: float = param(2.0, "coast on prediction this long after the tag is lost, then revert to B", gt=0.0)
     descent_threshold_m: float = param(0.3, "start (and keep) descending while the horizontal relative error is below", gt=0.0)
     descent_rate_mps: float = param(0.4, "descent speed relative to the deck", gt=0.0)
-    final_descent_height_m: float = param(0.5, "at this height above the deck, wait for the touchdown timing, then descend without holding", ge=0.0)
+    final_descent_height_m: float = param(
+        0.5, "at this height above the deck, wait for the touchdown timing, then descend without holding", ge=0.0
+    )
     descent_footprint_fraction: float = param(
-        0.3, "pause descending (and at the final height, do not commit) while the pad is off-centre by more than this fraction of the half footprint", gt=0.0
+        0.3,
+        "pause descending (at the final height: do not commit) while the pad is off-centre by over this fraction of the half footprint",
+        gt=0.0,
     )
     final_descent_rate_mps: float = param(0.4, "descent speed relative to the deck once committed to touchdown", gt=0.0)
     touchdown_timing: bool = param(True, "commit to touchdown only while the deck is not rising fast (estimated deck heave)")
     max_height_std_m: float = param(0.1, "above the final height, climb back while the relative height std exceeds this (tag lost)", gt=0.0)
-    touchdown_max_tilt_deg: float = param(11.0, "once committed to touchdown, the horizontal command is limited to this tilt", gt=0.0, lt=90.0)
-    max_blind_s: float = param(2.0, "if the committed final descent has not touched down after this long, un-commit and back off until the tag is seen", gt=0.0)
+    touchdown_max_tilt_deg: float = param(
+        11.0, "once committed to touchdown, the horizontal command is limited to this tilt", gt=0.0, lt=90.0
+    )
+    max_blind_s: float = param(
+        2.0, "if the committed final descent has not touched down after this long, un-commit and back off until the tag is seen", gt=0.0
+    )
     max_deck_rise_mps: float = param(0.1, "touchdown timing: largest estimated deck climb rate at which to commit", ge=-5.0)
-    search_radius_m: float = param(6.0, "radius of the search spiral's first turn around the ship estimate, and its growth per turn", ge=0.0)
+    search_radius_m: float = param(
+        6.0, "radius of the search spiral's first turn around the ship estimate, and its growth per turn", ge=0.0
+    )
     search_period_s: float = param(20.0, "the search flies at the speed of one first-turn circle in this time", gt=0.0)
     acquire_timeout_s: float = param(40.0, "abort if the tag is not acquired within this time in B", gt=0.0)
     abort_climb_m: float = param(5.0, "climb this far above the acquisition altitude on abort", ge=0.0)
@@ -405,7 +417,9 @@ class EkfConfig(Section):
     initial_velocity_std_mps: float = param(3.0, "prior velocity std of the quadrotor and ship filters", gt=0.0)
     history_s: float = param(1.0, "BFI filter history kept to apply late tag detections at their exposure time", gt=0.0, le=10.0)
     max_consecutive_rejects: int = param(10, "after this many gated-out updates in a row, a filter re-initialises", ge=1)
-    min_tag_span_s: float = param(0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0)
+    min_tag_span_s: float = param(
+        0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0
+    )
     max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
 
 

@@ -266,12 +266,11 @@ class Mission:
                 # tag lost low over a heaving deck: back off upwards until it is seen again
                 self.height_d_m = max(self.height_d_m, height) + m.descent_rate_mps * dt
                 climb_d = m.descent_rate_mps
-            elif self.phase == Phase.DESCEND:
-                if not self._hold_descent(est, height, horizontal_error):
-                    rate = m.final_descent_rate_mps if self.committed else m.descent_rate_mps
-                    # committed: descend at the rate relative to the deck, no height error to wind up
-                    self.height_d_m = height if self.committed else self.height_d_m - rate * dt
-                    climb_d = -rate
+            elif self.phase == Phase.DESCEND and not self._hold_descent(est, height, horizontal_error):
+                rate = m.final_descent_rate_mps if self.committed else m.descent_rate_mps
+                # committed: descend at the rate relative to the deck, no height error to wind up
+                self.height_d_m = height if self.committed else self.height_d_m - rate * dt
+                climb_d = -rate
         u = saturate_norm(u, self.cfg_control.max_horizontal_accel_mps2)
         if self.committed:  # the feet meet a tilting deck: no hard manoeuvres now
             u = saturate_norm(u, GRAVITY_MPS2 * self.tan_touchdown_tilt)

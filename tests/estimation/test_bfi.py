@@ -207,7 +207,9 @@ def test_gate_rejects_a_20_sigma_tag_outlier(nominal):
 
 
 def _with_ekf(scenario: Scenario, **ekf) -> Scenario:
-    return dataclasses.replace(scenario, estimator=dataclasses.replace(scenario.estimator, ekf=dataclasses.replace(scenario.estimator.ekf, **ekf)))
+    return dataclasses.replace(
+        scenario, estimator=dataclasses.replace(scenario.estimator, ekf=dataclasses.replace(scenario.estimator.ekf, **ekf))
+    )
 
 
 def test_tag_loss_marks_invalid_keeps_propagating_and_reinitialises():

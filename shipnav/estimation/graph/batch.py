@@ -112,9 +112,7 @@ class FgoBatchEstimator:
                     with_tags.add(record.factor(solved))
                 solved, self.final_error = gauss_newton(with_tags, solved, self.scenario.estimator.fgo.batch_iterations, ordering=ordering)
         except RuntimeError as exc:
-            b._event(
-                b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({_first_line(exc)}); using the causal estimates"
-            )
+            b._event(b.kf_stamp(b.k_latest), "batch_failure", f"batch solve failed ({_first_line(exc)}); using the causal estimates")
             solved = values
         self._solved = {}
         for k in range(b.k_latest + 1):
