@@ -6,11 +6,14 @@ the ship estimate), C (relative tracking and descent in BFI). Switching rules:
 - A -> B inside ``switch_radius_m`` of the ship estimate, or when the time to
   rendezvous drops below ``min_time_to_rendezvous_s``;
 - B -> C when the estimator reports a valid relative estimate (a tag was seen);
-- C -> B when the relative estimate has been invalid for the tag-loss timeout (the
-  estimator keeps propagating meanwhile: the paper's coast-then-revert rule), except in the
-  committed final descent, where the tags leave the view by design;
-- TRACK -> DESCEND while the horizontal relative error is below ``descent_threshold_m``
-  (descent pauses above twice that, except in the final half metre);
+- C -> B when the estimator reports the relative estimate invalid (the paper's
+  coast-then-revert rule: the ekf coasts until the tag-loss timeout or until its coast is too
+  uncertain), except in the committed final descent, where the tags leave the view by design;
+- TRACK -> DESCEND while the horizontal relative error is below ``descent_threshold_m``;
+  the descent pauses while the pad is off-centre for the camera footprint, and at
+  ``final_descent_height_m`` it waits for the touchdown timing (:meth:`Mission._hold_descent`),
+  then regulates the climb rate relative to the deck; with no contact after ``max_blind_s`` it
+  backs off until the tag is seen again;
 - any -> ABORT when the deck is out of reach (no tag within ``acquire_timeout_s`` of
   acquisition, or the pad is far off under the vehicle low over the deck): climb and
   retry, at most ``max_retries`` times, then the mission ends as ``aborted``.
@@ -163,7 +166,7 @@ class Mission:
             elif in_phase_s > m.acquire_timeout_s:
                 new = (Phase.ABORT, f"no tag within {m.acquire_timeout_s:g} s")
         elif self.phase in (Phase.TRACK, Phase.DESCEND):
-            if not est.relative_valid and not self.committed:  # the last metre is blind by design
+            if not est.relative_valid and not self.committed:  # the last centimetres are blind by design
                 new = (Phase.ACQUIRE, "tag lost")
             elif self.phase == Phase.TRACK and horizontal_error < m.descent_threshold_m:
                 new = (Phase.DESCEND, f"relative error {horizontal_error:.2f} m")
