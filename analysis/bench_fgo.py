@@ -15,7 +15,6 @@ paper scenario, optionally overridden by ``--set estimator.fgo.lag_s=2.0`` etc.)
 from __future__ import annotations
 
 import argparse
-import ast
 import math
 import tempfile
 import time
@@ -24,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator
 from shipnav.evaluation.metrics import nees
-from shipnav.evaluation.sweep import apply_override
+from shipnav.evaluation.sweep import apply_override, parse_overrides
 from shipnav.frames import rot_z, yaw_from_R
 from shipnav.io.mcap_log import LogReader, LogWriter
 from shipnav.io.scenario import load_scenario, parse_scenario
@@ -48,7 +48,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("log", nargs="?")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override for fgo / fgo-batch")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fgo / fgo-batch scenario override (TOML value)")
     ap.add_argument("--no-batch", action="store_true", help="skip fgo-batch")
     ap.add_argument("--scenario", help="scenario name or path (default: the one recorded in LOG, else paper)")
     args = ap.parse_args()
@@ -67,9 +67,11 @@ def main() -> None:
         if args.log is not None and args.scenario is None and reader.scenario_toml is not None:
             sc = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
     sc_fgo = sc
-    for item in args.set:
-        key, _, text = item.partition("=")
-        sc_fgo = apply_override(sc_fgo, key, ast.literal_eval(text))
+    try:
+        for key, value in parse_overrides(args.set):
+            sc_fgo = apply_override(sc_fgo, key, value)
+    except ShipnavError as exc:
+        ap.error(str(exc))
     meas = [
         r for r in records if isinstance(r, (ImuSample,)) or type(r).__name__ in ("GpsFix", "GpsVelocity", "TagDetections", "CameraInfo")
     ]

@@ -1,26 +1,26 @@
 """Issue-4 figures over seeds: landing rate, touchdown error, stage-C RMS, ablations.
 
     python analysis/landing_campaign.py --estimator ekf --seeds 50 --workers 2
-    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set imu.heading_bias_deg=30 --set "gps.initial_bias_E_m=(5.0,0.0,0.0)"
-    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set control.relative_feedback_frame='inertial'
-    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set control.integrator_seeding=False
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set imu.heading_bias_deg=30 --set "gps.initial_bias_E_m=[5.0,0.0,0.0]"
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set control.relative_feedback_frame=inertial
+    python analysis/landing_campaign.py --estimator ekf --seeds 50 --set control.integrator_seeding=false
 
 Each run is one closed-loop mission (shipnav.sim.runner.run_mission); the table printed at
-the end is what the issue notes quote. ``--set KEY=PYTHON_LITERAL`` overrides a scenario
-field by its dotted path (checked by the config's ranges).
+the end is what the issue notes quote. ``--set KEY=VALUE`` overrides a scenario
+field by its dotted path, as ``shipnav sweep --set`` does (a TOML value, checked by the config's ranges).
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
 import math
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from shipnav.errors import ShipnavError
 from shipnav.evaluation.metrics import wilson_interval
-from shipnav.evaluation.sweep import apply_override
+from shipnav.evaluation.sweep import apply_override, parse_overrides
 from shipnav.io.scenario import load_scenario
 from shipnav.sim.runner import run_mission
 
@@ -40,10 +40,16 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1 (a held-out set: e.g. 50)")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--set", action="append", default=[], help="KEY=PYTHON_LITERAL scenario override")
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE scenario override (TOML value, as shipnav sweep --set)")
     ap.add_argument("--per-seed", action="store_true", help="also print one line per seed (outcome, touchdown error and speed)")
     args = ap.parse_args()
-    sets = [(s.split("=", 1)[0], ast.literal_eval(s.split("=", 1)[1])) for s in args.set]
+    try:
+        sets = list(parse_overrides(args.set))
+        scn = load_scenario(args.scenario)
+        for key, value in sets:  # range-checked here, once, not in every worker
+            scn = apply_override(scn, key, value)
+    except ShipnavError as exc:
+        ap.error(str(exc))
     jobs = [(args.scenario, args.estimator, seed, sets) for seed in range(args.first_seed, args.first_seed + args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(one, jobs))

@@ -16,11 +16,10 @@ from shipnav.errors import UsageError
 from shipnav.evaluation.sweep import (
     SweepResult,
     SweepSpec,
-    parse_assignment,
     parse_estimators,
     parse_grid_axis,
+    parse_overrides,
     parse_seeds,
-    parse_value,
     run_sweep,
     summary_markdown,
 )
@@ -63,19 +62,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def build_spec(args: argparse.Namespace) -> SweepSpec:
     scenarios = tuple(s.strip() for item in args.scenario for s in item.split(",") if s.strip())
-    overrides = []
-    for text in args.set:
-        key, value = parse_assignment(text, "--set")
-        try:
-            overrides.append((key, parse_value(value)))
-        except UsageError as exc:
-            raise UsageError(f"--set {key}: {exc}") from None
     return SweepSpec(
         scenarios=scenarios,
         seeds=parse_seeds(args.seeds),
         estimators=parse_estimators(args.estimators),
         grid=tuple(parse_grid_axis(g) for g in args.grid),
-        overrides=tuple(overrides),
+        overrides=parse_overrides(args.set),
         keep_logs=args.keep_logs,
     )
 

@@ -67,6 +67,7 @@ __all__ = [
     "parse_assignment",
     "parse_estimators",
     "parse_grid_axis",
+    "parse_overrides",
     "parse_seeds",
     "parse_value",
     "plan_sweep",
@@ -174,6 +175,19 @@ def parse_assignment(text: str, option: str = "--set") -> tuple[str, str]:
     if _KEY.fullmatch(key) is None:
         raise UsageError(f"{option}: {key!r} is not a dotted scenario key (e.g. imu.heading_bias_deg or wind.mean_E_mps[0])")
     return key, value.strip()
+
+
+def parse_overrides(texts: Sequence[str], option: str = "--set") -> tuple[tuple[str, Any], ...]:
+    """``["imu.heading_bias_deg=30", "gps.initial_bias_E_m=[5, 0, 0]"]`` -> ``((key, value), ...)``,
+    values parsed as TOML (:func:`parse_value`), not yet range-checked (:func:`apply_override` does)."""
+    overrides = []
+    for text in texts:
+        key, value = parse_assignment(text, option)
+        try:
+            overrides.append((key, parse_value(value)))
+        except UsageError as exc:
+            raise UsageError(f"{option} {key}: {exc}") from None
+    return tuple(overrides)
 
 
 def parse_grid_axis(text: str) -> GridAxis:
