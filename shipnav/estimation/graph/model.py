@@ -350,6 +350,9 @@ class GraphBuilder:
         self.all_values = gtsam.Values()
         self.history: dict[int, KeyframeState] = {}
         self.gate_d2 = float(chi2.ppf(self.cfg.gate_probability, 6))
+        self.tag_noise = gtsam.noiseModel.Robust.Create(  # one model shared by every tag factor
+            gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k), _sigmas(self.noise.tag_sigmas)
+        )
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
         self.events: list[EstimatorEvent] = []
         self.update_times_s: list[float] = []
@@ -654,10 +657,7 @@ class GraphBuilder:
         dt = (tag.stamp_ns - st.stamp_ns) / NS
         pim = self._quad_pim(st, tag.stamp_ns)
         T_Qe_Me = gtsam.Pose3(gtsam.Rot3(tag.T_Q_M.R), tag.T_Q_M.p)
-        noise = gtsam.noiseModel.Robust.Create(
-            gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k), _sigmas(self.noise.tag_sigmas)
-        )
-        record = TagRecord(k, pim, T_Qe_Me, dt, noise)
+        record = TagRecord(k, pim, T_Qe_Me, dt, self.tag_noise)
         Z = record.measurement(st.T_E_Q, st.v_E_Q, st.imu_bias, st.twist_M)
         Z_hat = st.T_E_Q.between(st.T_E_M)
         r = gtsam.Pose3.Logmap(Z_hat.between(Z))
@@ -676,7 +676,7 @@ class GraphBuilder:
             self._event(tag.stamp_ns, "tag_gate", f"tag {tag.tag_id} rejected: d2 {d2:.1f} > {self.gate_d2:.1f}")
             return
         self._event(tag.stamp_ns, "tag_gate", f"tag {tag.tag_id} accepted: d2 {d2:.1f}")
-        self.pending.graph.add(gtsam.BetweenFactorPose3(X(k), S(k), Z, noise))
+        self.pending.graph.add(gtsam.BetweenFactorPose3(X(k), S(k), Z, self.tag_noise))
         if self.last_tag_ns is None or tag.stamp_ns > self.last_tag_ns:
             self.last_tag_ns = tag.stamp_ns
         if self.record_all:
