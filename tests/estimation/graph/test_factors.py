@@ -113,8 +113,9 @@ def test_custom_factors_agree_with_their_error_functions() -> None:
     ]
     for factor, (e, J) in cases:
         np.testing.assert_allclose(factor.error(values), 0.5 * float(np.sum((e / sigma) ** 2)), rtol=1e-12)
-        jac = factor.linearize(values).jacobian()[0]
-        np.testing.assert_allclose(jac, np.hstack(J) / sigma, atol=1e-9)
+        A, b = factor.linearize(values).jacobian()
+        np.testing.assert_allclose(b, -e / sigma, atol=1e-9)  # the whitened error vector, sign included
+        np.testing.assert_allclose(A, np.hstack(J) / sigma, atol=1e-9)
 
 
 def test_ship_twist_prior_is_zero_for_a_ship_without_sideslip_at_its_centre() -> None:
