@@ -427,15 +427,18 @@ class EkfConfig(Section):
 class FgoConfig(Section):
     """[estimator.fgo]: GTSAM factor-graph estimators."""
 
-    lag_s: float = param(3.0, "fixed-lag window", gt=0.0)
+    lag_s: float = param(
+        2.0, "fixed-lag window (the latest keyframe's estimate is the same to 1 mm as with 3 s; tags up to lag_s late are used)", gt=0.0
+    )
     keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)
     heading_bias_walk_std_dps: float = param(
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
     tag_robust_k: float = param(
-        1.345,
-        "Huber threshold of the tag factors; gtsam applies it to the whitened 6-D residual's norm (median 2.3 for an inlier), "
-        "so it down-weights nearly every tag (with the earlier ship PSD, k = 4 raised the relative NEES 1.3 -> 2.2 and the RMS ~15%)",
+        3.5,
+        "Huber threshold of the tag factors; gtsam applies it to the whitened 6-D residual's norm, so k ~ sqrt(chi2_6(0.95)) = 3.5 "
+        "leaves inliers at full weight (k = 1.345 down-weighted nearly every tag: median norm 2.3; relative NEES 2.15-2.78 "
+        "against 2.58-3.01 now on paper logs, RMS no worse)",
         gt=0.0,
     )
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
@@ -446,14 +449,17 @@ class FgoConfig(Section):
         (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
     )
     ship_linear_accel_psd: Vec3 = param(
-        (0.002, 0.002, 0.3),
-        "WNOA power spectral density of the ship's body acceleration (x, y, z); calibrated on the relative-position NEES "
-        "of paper-scenario logs (0.02, 0.02, 1.0: NEES 1.3)",
+        (0.002, 0.002, 0.1),
+        "WNOA power spectral density of the ship's body acceleration (x, y, z); calibrated on paper-scenario logs: horizontal on "
+        "the relative-position NEES (0.02: NEES 1.3), vertical on the RMS (0.3: 5-15% higher)",
         gt=0.0,
         length=3,
     )
     marginalize_quantum_s: float = param(
-        1.0, "smoother timestamps are quantised to this, so marginalisation is batched (and falls on the relinearisation updates)", gt=0.0
+        2.0,
+        "smoother timestamps are quantised to this, so marginalisation is batched: one slow update (and a slower next one) per "
+        "quantum; 1.0 put every 10th update over 10 ms",
+        gt=0.0,
     )
     relinearize_threshold: float = param(0.05, "ISAM2 relinearisation threshold of rotations, rates and biases (rad)", gt=0.0)
     relinearize_threshold_m: float = param(

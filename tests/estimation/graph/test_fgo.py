@@ -103,10 +103,11 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "figure not reached: measured 0.79 m worst horizontal drift through the 5 s dropout (seed 3; 0.64-0.81 m on seeds"
-        " 3/7/11): without tags the pad and the quadrotor follow their GPS fixes, whose Gauss-Markov biases walk"
-        " 0.29 m/sqrt(s) each; the estimator's horizontal 1-sigma grows only to 0.52 m (0.85 m with the ship PSD of"
-        " before the NEES calibration, which did not change the drift)"
+        "figure not reached: 0.70 m worst horizontal drift through the 5 s dropout (seed 3; 0.63-0.70 m on seeds"
+        " 3/7/11; ekf 0.25/0.82/1.85 m). Not the GPS: with its noise raised to 5 m in the estimator the drift is 0.77 m."
+        " It is dead reckoning: the relative velocity is 0.1-0.15 m/s off when the tags go (the pad sways with the"
+        " deck's roll 5 m above the axis, which the constant-twist pad model follows late), and the extrapolation"
+        " cannot know the sway either"
     ),
 )
 def test_fgo_dropout_drift(scenario) -> None:
