@@ -21,8 +21,11 @@ Metrics of one run (:func:`run_metrics`), per mission phase and over the whole l
   position block of ``cov_relative``), the quadrotor position (3 dof, ``cov_quad``) and the
   heading bias (1 dof): the mean over the run with its chi-square 95% band
   (:func:`~shipnav.evaluation.metrics.nees_band`) and the share of samples inside the
-  one-sample band. Successive samples of one run are correlated, so the band of the time
-  average is narrower than it should be: read the share in the one-sample band first.
+  one-sample band. Successive samples of one run are correlated, so the band of N samples
+  (``band``) is far narrower than it should be; ``band_effective`` is the band of the
+  effective sample size ``n_eff`` (:func:`~shipnav.evaluation.metrics.effective_sample_size`),
+  the one to test a run's mean against. Pooled over logs, ``n_eff`` adds up (the logs are
+  independent) and ``runs_in_effective_band`` counts the logs whose mean is inside their own.
 
 Per log (not per estimator): touchdown (from the last truth samples: the CG in the pad
 frame, :math:`p_M = T_{E}^{M}{}^{-1} p_E`, horizontal offset, vertical speed relative to the
@@ -49,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from shipnav.errors import LogError, ShipnavError, UsageError
-from shipnav.evaluation.metrics import aggregate_phase_rms, nees, nees_band, percentiles
+from shipnav.evaluation.metrics import aggregate_phase_rms, effective_sample_size, nees, nees_band, percentiles
 from shipnav.evaluation.offline import run_estimator_over_log
 from shipnav.evaluation.series import NS, RunSeries, load_series, phase_at
 from shipnav.io.mcap_log import LogReader
@@ -111,20 +114,37 @@ def _positive_definite(P: np.ndarray) -> np.ndarray:
     return out
 
 
+_NO_NEES: dict[str, Any] = {
+    "n": 0,
+    "mean": None,
+    "band": None,
+    "n_eff": None,
+    "band_effective": None,
+    "in_effective_band": None,
+    "fraction_in_sample_band": None,
+}
+
+
 def _nees_summary(errors: np.ndarray, covariances: np.ndarray) -> dict[str, Any]:
     """Mean NEES of one run with its chi-square band, and the share of samples in the one-sample band."""
     dof = errors.shape[1]
     keep = _positive_definite(covariances) & np.all(np.isfinite(errors), axis=1)
     n = int(np.sum(keep))
     if n == 0:
-        return {"dof": dof, "n": 0, "mean": None, "band": None, "fraction_in_sample_band": None, "values": np.zeros(0)}
+        return _NO_NEES | {"dof": dof, "values": np.zeros(0)}
     values = nees(errors[keep], covariances[keep])
     lo1, hi1 = nees_band(dof, 1)
+    mean = float(np.mean(values))
+    n_eff = effective_sample_size(values)
+    lo, hi = nees_band(dof, n_eff)
     return {
         "dof": dof,
         "n": n,
-        "mean": float(np.mean(values)),
+        "mean": mean,
         "band": list(nees_band(dof, n)),
+        "n_eff": n_eff,
+        "band_effective": [lo, hi],
+        "in_effective_band": bool(lo <= mean <= hi),
         "fraction_in_sample_band": float(np.mean((values >= lo1) & (values <= hi1))),
         "values": values,
         "keep": keep,
@@ -281,7 +301,7 @@ def run_metrics(
     nees_h = (
         _nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
         if biases is not None
-        else {"dof": 1, "n": 0, "mean": None, "band": None, "fraction_in_sample_band": None, "values": np.zeros(0)}
+        else _NO_NEES | {"dof": 1, "values": np.zeros(0)}
     )
     series_out = {
         "t_s": t,
@@ -393,15 +413,19 @@ def _aggregate(per_log: list[dict[str, Any]], estimators: Sequence[str]) -> dict
             items = [r["nees"][key] for r in with_truth if r["nees"].get(key, {}).get("n")]
             n = sum(i["n"] for i in items)
             if n == 0:
-                nees_out[key] = {"n": 0, "mean": None, "band": None, "fraction_in_sample_band": None}
+                nees_out[key] = dict(_NO_NEES)
                 continue
             dof = items[0]["dof"]
+            n_eff = sum(i["n_eff"] for i in items)
             nees_out[key] = {
                 "dof": dof,
                 "n": n,
                 "runs": len(items),
                 "mean": sum(i["mean"] * i["n"] for i in items) / n,
                 "band": list(nees_band(dof, n)),
+                "n_eff": n_eff,
+                "band_effective": list(nees_band(dof, n_eff)),
+                "runs_in_effective_band": sum(1 for i in items if i["in_effective_band"]),
                 "fraction_in_sample_band": sum(i["fraction_in_sample_band"] * i["n"] for i in items) / n,
             }
         out[name] = {
@@ -435,8 +459,9 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
     """The comparison table (pooled over logs): one row per estimator plus the GPS-only baseline."""
     lines = [
         "| estimator | runs | stage-C rel. horiz. RMS (m) | stage-C rel. vert. RMS (m) | quad horiz. RMS (m) | ship horiz. RMS (m) "
-        "| heading bias RMS (deg) | quad GPS bias RMS (m) | rel. NEES mean [95% band] | rel. NEES in 1-sample band | x real time |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| heading bias RMS (deg) | quad GPS bias RMS (m) | rel. NEES mean [95% band] | rel. NEES band of N_eff (logs inside) "
+        "| rel. NEES in 1-sample band | x real time |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
 
     def pooled(row: dict[str, Any], key: str) -> float | None:
@@ -454,6 +479,9 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
             _fmt(pooled(o, "heading_bias_deg"), ".2f"),
             _fmt(pooled(o, "gps_bias_quad_m")),
             _fmt(nr.get("mean"), ".2f") + band,
+            "n/a"
+            if nr.get("band_effective") is None
+            else f"[{nr['band_effective'][0]:.2f}, {nr['band_effective'][1]:.2f}] ({nr['runs_in_effective_band']}/{nr['runs']})",
             _fmt(nr.get("fraction_in_sample_band"), ".2f"),
             _fmt(s["realtime_factor_median"], ".1f"),
         ]
@@ -462,7 +490,7 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
     if first is not None:
         lines.append(
             f"| GPS-only | {first['runs_with_truth']} | {_fmt(first['overall'].get('gps_relative_horizontal_m', {}).get('pooled'))} "
-            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
+            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
         )
     logs = summary["_logs"]
     td = logs["touchdown_horizontal_error_m"]
@@ -473,7 +501,9 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
         f"{_fmt(logs['time_to_first_tag_s']['p50'], '.1f')} s; acquisition duration median "
         f"{_fmt(logs['acquisition_duration_s']['p50'], '.1f')} s.",
         "GPS-only row: the whole-log RMS of the GPS-only relative baseline over the estimator's output stamps. "
-        "Stage C = track + descend phases. NEES pooled over all valid samples of all logs.",
+        "Stage C = track + descend phases. NEES pooled over all valid samples of all logs; its band of N samples assumes they "
+        "are independent, the band of N_eff (the sum of each log's effective sample size) does not, and the count is of the "
+        "logs whose own mean is inside their own band of N_eff.",
     ]
     return "\n".join(lines) + "\n"
 

@@ -23,7 +23,14 @@ build their tables from these.
   :math:`M\\bar\\epsilon \\sim \\chi^2_{Md}`, so the two-sided 95% band of
   :math:`\\bar\\epsilon` is :math:`[\\chi^2_{Md}(0.025), \\chi^2_{Md}(0.975)] / M`
   (Bar-Shalom, Li and Kirubarajan, *Estimation with Applications to Tracking and
-  Navigation*, sec. 5.4.2).
+  Navigation*, sec. 5.4.2). That band assumes independent values: the N samples of one
+  run are not (an estimate 0.05 s after another shares nearly all its information), so for
+  a time average the band uses the *effective* sample size
+  :math:`N_{eff} = N / \\tau`, :math:`\\tau = 1 + 2\\sum_{k \\ge 1} \\rho_k` the integrated
+  autocorrelation time of the NEES series, summed over lags until the first
+  :math:`\\rho_k \\le 0` (Geyer's initial positive sequence, simplified), with
+  :math:`\\chi^2_{N_{eff} d} / N_{eff}` matching the mean d and the variance
+  :math:`2d\\tau / N` of the correlated average (:func:`effective_sample_size`).
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ __all__ = [
     "PhaseRms",
     "aggregate_phase_rms",
     "average_nees",
+    "effective_sample_size",
     "fraction_in_band",
     "nees",
     "nees_band",
@@ -161,10 +169,29 @@ def average_nees(nees_values: np.ndarray, axis: int | None = 0) -> np.ndarray | 
     return float(mean) if np.ndim(mean) == 0 else mean
 
 
-def nees_band(dof: int, n_averaged: int = 1, probability: float = 0.95) -> tuple[float, float]:
+def effective_sample_size(values: np.ndarray) -> float:
+    """Effective number of independent samples in a correlated series: ``N / tau`` (module docstring), in ``[1, N]``."""
+    x = np.asarray(values, dtype=float).ravel()
+    n = x.size
+    if n == 0 or not np.all(np.isfinite(x)):
+        raise ValueError("effective_sample_size needs a non-empty finite series")
+    x = x - x.mean()
+    var = float(np.dot(x, x))
+    if n < 3 or var <= 0.0:
+        return float(n)
+    f = np.fft.rfft(x, 2 * n)
+    rho = np.fft.irfft(f * np.conj(f))[:n] / var
+    nonpositive = np.flatnonzero(rho[1:] <= 0.0)
+    last = int(nonpositive[0]) if nonpositive.size else n - 1
+    tau = 1.0 + 2.0 * float(np.sum(rho[1 : last + 1]))
+    return float(min(n, max(1.0, n / max(tau, 1.0))))
+
+
+def nees_band(dof: int, n_averaged: float = 1, probability: float = 0.95) -> tuple[float, float]:
     """Two-sided ``probability`` band of the average of ``n_averaged`` NEES values of ``dof`` dimensions.
 
-    :math:`[\\chi^2_{nd}((1-P)/2),\\ \\chi^2_{nd}((1+P)/2)] / n` (module docstring).
+    :math:`[\\chi^2_{nd}((1-P)/2),\\ \\chi^2_{nd}((1+P)/2)] / n` (module docstring); ``n_averaged`` may be
+    an effective (non-integer) sample size.
     """
     if dof < 1 or n_averaged < 1:
         raise ValueError(f"nees_band needs dof >= 1 and n_averaged >= 1; got dof={dof}, n_averaged={n_averaged}")

@@ -71,6 +71,11 @@ def test_run_metrics_on_the_logged_estimates_agree_with_the_runner(paper_log: tu
     assert n["n"] == int(np.sum(arrays["valid"])) and n["dof"] == 3
     assert n["band"] == pytest.approx(list(nees_band(3, n["n"])))
     assert 0.0 < n["fraction_in_sample_band"] <= 1.0 and n["mean"] > 0.0
+    # the samples (at the estimator's 20 Hz) are correlated: fewer effective ones, a wider band around 3
+    assert 1.0 <= n["n_eff"] < 0.5 * n["n"]
+    assert n["band_effective"] == pytest.approx(list(nees_band(3, n["n_eff"])))
+    assert n["band_effective"][0] < n["band"][0] < 3.0 < n["band"][1] < n["band_effective"][1]
+    assert n["in_effective_band"] == (n["band_effective"][0] <= n["mean"] <= n["band_effective"][1])
 
 
 def test_run_metrics_sees_a_known_error(paper_log: tuple[Path, dict]) -> None:
@@ -101,6 +106,8 @@ def test_compare_missing_topic_names_topic_and_estimator_and_goes_on(paper_log: 
     assert summary["runs_ok"] == 1
     # the offline ekf over the same measurements gives the closed loop's relative accuracy
     assert summary["overall"]["stage_c_relative_horizontal_m"]["pooled"] < 0.2
+    pooled, own = summary["nees"]["relative_position"], logs[1]["runs"]["ekf"]["nees"]["relative_position"]
+    assert pooled["n_eff"] == pytest.approx(own["n_eff"]) and pooled["runs_in_effective_band"] == int(own["in_effective_band"])
     for name in (
         "metrics.json",
         "metrics.md",
@@ -112,7 +119,8 @@ def test_compare_missing_topic_names_topic_and_estimator_and_goes_on(paper_log: 
         assert (tmp_path / "out" / name).stat().st_size > 0
     data = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert data["errors"] == result.errors
-    assert "| ekf | 1 |" in (tmp_path / "out" / "metrics.md").read_text()
+    table = (tmp_path / "out" / "metrics.md").read_text()
+    assert "| ekf | 1 |" in table and f"({int(own['in_effective_band'])}/1)" in table
 
 
 def test_metrics_needing_truth_are_unavailable_not_zero(paper_log: tuple[Path, dict], tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from shipnav.evaluation.metrics import (
     aggregate_phase_rms,
     average_nees,
+    effective_sample_size,
     fraction_in_band,
     nees,
     nees_band,
@@ -118,6 +119,52 @@ def test_consistent_filter_has_average_nees_in_band_and_an_overconfident_one_doe
     assert average_nees(eps, axis=None) == pytest.approx(d, rel=0.05)
     eps_over = np.stack([nees(errors[r], P / 4.0) for r in range(runs)])
     assert fraction_in_band(average_nees(eps_over, axis=0), band) < 0.01
+
+
+def _ar1_errors(rng: np.random.Generator, n: int, d: int, phi: float) -> np.ndarray:
+    """Unit-variance Gaussian errors, each axis an AR(1) series of coefficient ``phi``."""
+    e = np.zeros((n, d))
+    e[0] = rng.normal(size=d)
+    w = rng.normal(size=(n, d)) * math.sqrt(1.0 - phi**2)
+    for k in range(1, n):
+        e[k] = phi * e[k - 1] + w[k]
+    return e
+
+
+def test_effective_sample_size_of_white_and_correlated_nees() -> None:
+    rng = np.random.default_rng(11)
+    n, d = 4000, 3
+    white = nees(rng.normal(size=(n, d)), np.broadcast_to(np.eye(d), (n, d, d)))
+    assert effective_sample_size(white) == pytest.approx(n, rel=0.2)
+    # squares of an AR(1) Gaussian series have autocorrelation phi^(2k): tau = (1 + phi^2) / (1 - phi^2)
+    phi = 0.95
+    corr = nees(_ar1_errors(rng, n, d, phi), np.broadcast_to(np.eye(d), (n, d, d)))
+    tau = (1 + phi**2) / (1 - phi**2)
+    assert effective_sample_size(corr) == pytest.approx(n / tau, rel=0.3)
+    assert effective_sample_size(np.full(10, 3.0)) == 10.0
+    with pytest.raises(ValueError, match="non-empty finite"):
+        effective_sample_size(np.array([1.0, np.nan]))
+
+
+def test_effective_band_covers_the_time_average_of_a_consistent_correlated_run() -> None:
+    """The band of N correlated samples is far too narrow; the band of N_eff holds about 95% of consistent runs."""
+    rng = np.random.default_rng(5)
+    n, d, phi, runs = 1500, 3, 0.9, 200
+    inside_eff = inside_naive = inside_over = 0
+    eye = np.broadcast_to(np.eye(d), (n, d, d))
+    for _ in range(runs):
+        e = _ar1_errors(rng, n, d, phi)
+        eps = nees(e, eye)
+        lo, hi = nees_band(d, effective_sample_size(eps))
+        inside_eff += lo <= eps.mean() <= hi
+        lo_n, hi_n = nees_band(d, n)
+        inside_naive += lo_n <= eps.mean() <= hi_n
+        eps_over = nees(e, eye / 1.5)  # overconfident by 1.5x in variance
+        lo_o, hi_o = nees_band(d, effective_sample_size(eps_over))
+        inside_over += lo_o <= eps_over.mean() <= hi_o
+    assert 0.88 <= inside_eff / runs <= 0.99
+    assert inside_naive / runs < 0.6
+    assert inside_over / runs < 0.05
 
 
 def test_nees_refuses_bad_input() -> None:
