@@ -76,3 +76,21 @@ def test_estimate_offline_estimator(tmp_path, name) -> None:
     _write_log(log)
     assert main(["estimate", str(log), "-e", name, "-o", str(out), "--no-progress"]) == 0
     assert len([r for r in read_records(out) if isinstance(r, NavEstimate)]) > 80
+
+
+def test_estimate_set_overrides_a_setting_and_refuses_a_bad_one(tmp_path, capsys) -> None:
+    log = tmp_path / "in.mcap"
+    _write_log(log)
+    outs = {}
+    for name, extra in (("base", []), ("fast", ["--set", "estimator.ekf.relative_accel_noise_std_mps2=5.0"])):
+        out = tmp_path / f"{name}.mcap"
+        assert main(["estimate", str(log), "-e", "ekf", "-o", str(out), "--no-progress", *extra]) == 0
+        outs[name] = [r.p_Qp_M for r in read_records(out) if isinstance(r, NavEstimate) and r.relative_valid]
+    assert len(outs["base"]) == len(outs["fast"]) > 20
+    assert max(abs(a - b).max() for a, b in zip(outs["base"], outs["fast"], strict=True)) > 1e-3
+    capsys.readouterr()
+    bad = tmp_path / "bad.mcap"
+    assert main(["estimate", str(log), "-e", "ekf", "-o", str(bad), "--set", "estimator.ekf.relative_accel_noise_std_mps2=-1"]) == 2
+    err = capsys.readouterr().err
+    assert "relative_accel_noise_std_mps2" in err and "-1" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not bad.exists()

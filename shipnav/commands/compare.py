@@ -25,18 +25,33 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes, one log each (default 2)")
     p.add_argument("--rate", type=float, default=20.0, metavar="HZ", help="estimate output rate (default 20)")
     p.add_argument("--no-plots", action="store_true", help="metrics and table only")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key of each log's recorded scenario for every estimator, e.g. estimator.fgo.lag_s=3.0 (TOML value; repeatable)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from shipnav.errors import UsageError
     from shipnav.evaluation.compare import compare_logs
-    from shipnav.evaluation.sweep import parse_estimators
+    from shipnav.evaluation.sweep import parse_estimators, parse_overrides
 
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     estimators = parse_estimators(args.estimators)
-    result = compare_logs(args.logs, estimators, args.out, workers=args.workers, rate_hz=args.rate, plots=not args.no_plots)
+    result = compare_logs(
+        args.logs,
+        estimators,
+        args.out,
+        workers=args.workers,
+        rate_hz=args.rate,
+        plots=not args.no_plots,
+        overrides=parse_overrides(args.set),
+    )
     for err in result.errors:
         print(f"shipnav compare: error: {err}", file=sys.stderr)
     print(result.table_markdown, end="")

@@ -16,6 +16,7 @@ import sys
 
 from shipnav.errors import UsageError
 from shipnav.evaluation.offline import OfflineResult, load_topic_map, run_estimator_over_log
+from shipnav.evaluation.sweep import parse_overrides
 
 __all__ = ["add_parser", "format_result", "run"]
 
@@ -26,6 +27,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--estimator", "-e", required=True, metavar="NAME", help="estimator name (ekf, fgo, fgo-batch, ...)")
     parser.add_argument("-o", "--output", required=True, metavar="OUT.mcap", help="the new log to write")
     parser.add_argument("--scenario", metavar="NAME|FILE", help="sensor models to assume (default: the one recorded in LOG)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key on top of --scenario or the recorded one, e.g. estimator.fgo.lag_s=3.0 (TOML value; repeatable)",
+    )
     parser.add_argument("--topic", action="append", default=[], metavar="ROLE=TOPIC", help="map a role to a topic (repeatable)")
     parser.add_argument("--topic-map", metavar="FILE", help="TOML file of role = '/topic' lines")
     parser.add_argument("--rate", type=float, default=20.0, metavar="HZ", help="estimate output rate (default 20)")
@@ -81,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
             force=args.force,
             progress=progress,
             redetect=args.redetect,
+            overrides=parse_overrides(args.set),
         )
     finally:
         if bar is not None:

@@ -51,10 +51,12 @@ from typing import Any
 
 import numpy as np
 
+from shipnav.config import Scenario
 from shipnav.errors import LogError, ShipnavError, UsageError
 from shipnav.evaluation.metrics import aggregate_phase_rms, effective_sample_size, nees, nees_band, percentiles
 from shipnav.evaluation.offline import run_estimator_over_log
 from shipnav.evaluation.series import NS, RunSeries, load_series, phase_at
+from shipnav.evaluation.sweep import apply_override
 from shipnav.io.mcap_log import LogReader
 from shipnav.io.ros_convert import ROLE_TOPICS
 from shipnav.records import NavEstimate, SensorBiasTruth
@@ -347,7 +349,15 @@ def _estimate_path(out_dir: Path, log: Path, index: int, estimator: str) -> Path
     return out_dir / "estimates" / f"{index:03d}_{log.stem}.{estimator}.mcap"
 
 
-def _process_log(index: int, log: str, estimators: Sequence[str], out_dir: str, rate_hz: float, leg_height_m: float) -> dict[str, Any]:
+def _process_log(
+    index: int,
+    log: str,
+    estimators: Sequence[str],
+    out_dir: str,
+    rate_hz: float,
+    leg_height_m: float,
+    overrides: Sequence[tuple[str, Any]] = (),
+) -> dict[str, Any]:
     """One log: every estimator over it, the metrics of each (a worker's task; returns picklable data)."""
     path, out = Path(log), Path(out_dir)
     result: dict[str, Any] = {"index": index, "log": log, "runs": {}, "series": {}}
@@ -368,7 +378,7 @@ def _process_log(index: int, log: str, estimators: Sequence[str], out_dir: str, 
             continue
         est_path = _estimate_path(out, path, index, name)
         try:
-            run = run_estimator_over_log(path, name, est_path, rate_hz=rate_hz, force=True)
+            run = run_estimator_over_log(path, name, est_path, rate_hz=rate_hz, force=True, overrides=overrides)
             nav = _read_nav(est_path)
         except ShipnavError as exc:
             result["runs"][name] = {"status": "error", "error": f"{path}: estimator {name}: {exc}"}
@@ -522,12 +532,16 @@ def compare_logs(
     leg_height_m: float = 0.1,
     plots: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    overrides: Sequence[tuple[str, Any]] = (),
 ) -> CompareResult:
     """Run every estimator over every log; write ``metrics.json``, ``metrics.md`` and plots to ``out_dir``.
 
     ``workers`` > 1 processes logs in a process pool (one task per log: its estimators in
     turn). Per (log, estimator) failures are recorded in ``errors`` and in the JSON; the rest
-    goes on. Raises :class:`UsageError` for no logs or no estimators.
+    goes on. ``overrides`` (dotted key, value) are applied to each log's recorded scenario
+    before its estimators run (``shipnav compare --set estimator.fgo.lag_s=3.0``); they are
+    range-checked once, on the defaults, before any work. Raises :class:`UsageError` for no
+    logs or no estimators.
     """
     if not logs:
         raise UsageError("compare needs at least one log")
@@ -538,10 +552,13 @@ def compare_logs(
     for log in logs:
         if not Path(log).exists():
             raise LogError(f"{log}: no such log")
+    check = Scenario()
+    for key, value in overrides:
+        check = apply_override(check, key, value)
     t0 = time.perf_counter()
     out = Path(out_dir)
     (out / "estimates").mkdir(parents=True, exist_ok=True)
-    args = [(i, str(log), tuple(estimators), str(out), rate_hz, leg_height_m) for i, log in enumerate(logs)]
+    args = [(i, str(log), tuple(estimators), str(out), rate_hz, leg_height_m, tuple(overrides)) for i, log in enumerate(logs)]
     results: list[dict[str, Any]] = []
     if workers == 1 or len(args) == 1:
         for a in args:
@@ -562,6 +579,7 @@ def compare_logs(
     table = markdown_table(summary, estimators)
     metrics = {
         "estimators": list(estimators),
+        "overrides": {key: value for key, value in overrides},
         "logs": [_strip_for_json(r) for r in results],
         "summary": summary,
         "errors": errors,

@@ -22,13 +22,15 @@ from __future__ import annotations
 import os
 import time
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from shipnav.config import Scenario
 from shipnav.errors import ConfigError, LogError
 from shipnav.estimation.base import create_estimator
+from shipnav.evaluation.sweep import apply_override
 from shipnav.io.mcap_log import LogReader, LogWriter
 from shipnav.io.ros_convert import ROLE_TOPICS
 from shipnav.io.scenario import load_scenario, parse_scenario
@@ -99,11 +101,14 @@ def run_estimator_over_log(
     force: bool = False,
     progress: Callable[[int, int], None] | None = None,
     redetect: bool = False,
+    overrides: Sequence[tuple[str, Any]] = (),
 ) -> OfflineResult:
     """Run ``estimator_name`` over the measurements of ``log_path``; write estimates and events to ``out_path``.
 
     ``scenario``: the scenario (or its name/path) whose sensor models the estimator uses;
-    by default the one recorded in the log, else the built-in defaults. ``topic_map``:
+    by default the one recorded in the log, else the built-in defaults; ``overrides`` (dotted key,
+    value pairs, :func:`~shipnav.evaluation.sweep.parse_overrides`) are applied on top, e.g.
+    ``("estimator.fgo.lag_s", 3.0)`` to try an estimator setting on recorded logs. ``topic_map``:
     role -> topic (see :meth:`LogReader.records`). ``progress(done, total)`` is called
     as messages are consumed. ``redetect``: detect tags again on the log's images instead of
     reading its detections (see the module docstring). Raises :class:`LogError` when the log
@@ -119,6 +124,8 @@ def run_estimator_over_log(
     warnings: list[str] = []
     with LogReader(log_path) as reader:
         sc = _scenario_of(reader, scenario)
+        for key, value in overrides:
+            sc = apply_override(sc, key, value)
         roles = {**ROLE_TOPICS, **(topic_map or {})}
         present = reader.topics()
         if roles["imu"] not in present:

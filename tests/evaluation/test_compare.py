@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from shipnav.cli import main
-from shipnav.errors import UsageError
+from shipnav.errors import ConfigError, UsageError
 from shipnav.evaluation.compare import compare_logs, missing_topics, run_metrics, touchdown_from_series
 from shipnav.evaluation.metrics import nees_band
 from shipnav.evaluation.series import load_series
@@ -121,6 +121,20 @@ def test_compare_missing_topic_names_topic_and_estimator_and_goes_on(paper_log: 
     assert data["errors"] == result.errors
     table = (tmp_path / "out" / "metrics.md").read_text()
     assert "| ekf | 1 |" in table and f"({int(own['in_effective_band'])}/1)" in table
+
+
+def test_compare_set_overrides_the_recorded_scenario(paper_log: tuple[Path, dict], tmp_path: Path) -> None:
+    """--set changes the estimator's settings on the recorded logs (and is recorded); a bad one stops before any work."""
+    path, _ = paper_log
+    key = "estimator.ekf.relative_accel_noise_std_mps2"
+    base = compare_logs([path], ["ekf"], tmp_path / "a", plots=False)
+    loose = compare_logs([path], ["ekf"], tmp_path / "b", plots=False, overrides=((key, 5.0),))
+    rms = [r.metrics["summary"]["ekf"]["overall"]["stage_c_relative_horizontal_m"]["pooled"] for r in (base, loose)]
+    assert rms[0] != pytest.approx(rms[1], rel=0.02)
+    assert loose.metrics["overrides"] == {key: 5.0} and base.metrics["overrides"] == {}
+    with pytest.raises(ConfigError, match="must be > 0"):
+        compare_logs([path], ["ekf"], tmp_path / "c", overrides=((key, -1.0),))
+    assert not (tmp_path / "c").exists()
 
 
 def test_metrics_needing_truth_are_unavailable_not_zero(paper_log: tuple[Path, dict], tmp_path: Path) -> None:
