@@ -445,6 +445,15 @@ class FgoConfig(Section):
     heading_bias_prior_std_deg: float = param(30.0, "prior std of the heading bias at start (mean 0)", gt=0.0)
     ship_sideslip_std_mps: float = param(0.3, "prior on the ship's sideways (starboard) velocity at its centre of motion", gt=0.0)
     ship_heave_rate_std_mps: float = param(1.0, "prior on the pad's vertical (deck-normal) velocity: the deck heaves about a mean", gt=0.0)
+    ship_prior_point_M_m: Vec3 = param(
+        (0.0, 0.0, 0.0),
+        "the point of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
+        "(0, 0, -5), 5 m below the pad near the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
+        "it rather than an acceleration of the pad: with ship_angular_accel_psd (0.0005, 0.0005, 1e-4) the 5 s dropout drift "
+        "falls from 0.63-0.70 to 0.29-0.56 m (synthetic deck) but the relative NEES from 2.43 to 2.01 (20 paper logs), at the "
+        "same RMS",
+        length=3,
+    )
     ship_angular_accel_psd: Vec3 = param(
         (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
     )

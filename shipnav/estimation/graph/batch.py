@@ -98,7 +98,7 @@ class FgoBatchEstimator:
                     graph.add(factor)
         for st in b.history.values():
             if values.exists(X(st.k)):
-                insert_state(values, st, update=True)
+                insert_state(values, st, b.lever, update=True)
         ordering = gtsam.Ordering()  # chronological, keyframe by keyframe: a chain, cheaper to eliminate than COLAMD's
         for k in range(b.k_latest + 1):
             for key in keys_of(k):
@@ -117,7 +117,7 @@ class FgoBatchEstimator:
         self._solved = {}
         for k in range(b.k_latest + 1):
             if solved.exists(X(k)):
-                self._solved[k] = _state_from_values(solved, k, b.kf_stamp(k))
+                self._solved[k] = _state_from_values(solved, k, b.kf_stamp(k), b.lever)
         self._n_solved = b.k_latest
 
     def estimate(self, stamp_ns: int) -> NavEstimate | None:

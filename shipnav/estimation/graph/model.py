@@ -11,8 +11,8 @@ symbol     type                        meaning
 ``x(k)``   Pose3 ``T_E_Q``             quadrotor pose
 ``v(k)``   Vector3 ``v_E_Q``           quadrotor velocity
 ``b(k)``   imuBias.ConstantBias        accelerometer and gyro bias
-``s(k)``   Pose3 ``T_E_M``             pad (ship) pose: deck roll/pitch included
-``w(k)``   Vector6                     pad body twist ``[omega_M, v_M]`` (WNOA state)
+``s(k)``   Pose3 ``T_E_P``             pose of a point P fixed to the deck (pad axes; by default the pad)
+``w(k)``   Vector6                     its body twist ``[omega, v_P]`` (WNOA state)
 ``g(k)``   Vector3                     quadrotor GPS bias ``b_P`` (E)
 ``h(k)``   Vector3                     ship GPS bias (E)
 ``y(k)``   double                      magnetometer heading bias ``b_psi``
@@ -25,6 +25,14 @@ random-walk ``b_psi``, the ship's white-noise-on-acceleration motion prior (cons
 body twist, so it follows an arc) with a no-sideslip prior at the ship's centre of motion
 tying the pad's heading to its course (:func:`ship_twist_information`), and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
 ``BetweenFactorPose3(x, s)`` behind a chi-square gate.
+
+The ship variables are the pose and twist of a point P of the deck (:class:`PadLever`,
+``[estimator.fgo] ship_prior_point_M_m`` from the pad): the pad sits at ``r`` from it, its
+velocity is ``v_P + omega x r``, and the motion prior (WNOA, the twist prior) acts on P.
+With P below the pad, near the roll axis, the pad's sway with the deck's roll and pitch is
+a rotation about P instead of an acceleration of the pad itself. :class:`KeyframeState`, the
+covariances and everything outside the graph stay in pad terms (``T_E_M``, ``twist_M``),
+exact functions of P's.
 
 Measurements are attached to keyframes by their *exposure* time: a GPS fix to the
 nearest keyframe, a tag detection to the keyframe at or before its exposure, with the
@@ -54,7 +62,17 @@ from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, skew, yaw_f
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
 
-__all__ = ["FixedLagSolver", "GraphBuilder", "GraphNoise", "KeyframeState", "SmootherError", "TagRecord", "ship_twist_information"]
+__all__ = [
+    "FixedLagSolver",
+    "GraphBuilder",
+    "GraphNoise",
+    "KeyframeState",
+    "PadLever",
+    "SmootherError",
+    "TagRecord",
+    "ship_twist_information",
+    "tag_factor",
+]
 
 NS = 1_000_000_000
 GRAVITY_MPS2 = 9.81
@@ -171,30 +189,64 @@ class KeyframeState:
     cov: np.ndarray | None = None  # joint marginal of [x, v, s, w, y] (22x22), tangent coordinates
 
 
-def _state_from_values(values: gtsam.Values, k: int, stamp_ns: int) -> KeyframeState:
+class PadLever:
+    """The pad M rigidly at ``r`` (pad axes) from the deck point P that the graph estimates.
+
+    ``T_E_M = T_E_P T_P_M`` with ``T_P_M = (I, r)``. A body twist maps as ``w_M = Ad(T_M_P) w_P``
+    (``omega`` unchanged, ``v_M = v_P + omega x r``), and so do right tangent perturbations
+    (``T_E_M Exp(d_M) = T_E_P Exp(d_P) T_P_M`` with ``d_M = Ad(T_M_P) d_P``). A constant twist of P is
+    a constant twist of M, so extrapolating the pad with ``twist_M`` is exact.
+    """
+
+    __slots__ = ("A", "A_inv", "T_M_P", "T_P_M", "r")
+
+    def __init__(self, r_M_m: np.ndarray) -> None:
+        self.r = np.asarray(r_M_m, dtype=float).copy()
+        self.T_P_M = gtsam.Pose3(gtsam.Rot3(), self.r)
+        self.T_M_P = self.T_P_M.inverse()
+        self.A = self.T_M_P.AdjointMap()  # P tangent / twist -> M
+        self.A_inv = self.T_P_M.AdjointMap()
+
+    def pad(self, T_E_P: gtsam.Pose3, twist_P: np.ndarray) -> tuple[gtsam.Pose3, np.ndarray]:
+        return T_E_P.compose(self.T_P_M), self.A @ np.asarray(twist_P, dtype=float)
+
+    def point(self, T_E_M: gtsam.Pose3, twist_M: np.ndarray) -> tuple[gtsam.Pose3, np.ndarray]:
+        return T_E_M.compose(self.T_M_P), self.A_inv @ np.asarray(twist_M, dtype=float)
+
+    def cov_to_pad(self, cov: np.ndarray) -> np.ndarray:
+        """The joint marginal of ``[x, v, s, w, y]`` with s, w of P -> with s, w of M."""
+        T = np.eye(22)
+        T[9:15, 9:15] = self.A
+        T[15:21, 15:21] = self.A
+        return T @ cov @ T.T
+
+
+def _state_from_values(values: gtsam.Values, k: int, stamp_ns: int, lever: PadLever) -> KeyframeState:
+    T_E_M, twist_M = lever.pad(values.atPose3(S(k)), values.atVector(W(k)))
     return KeyframeState(
         k=k,
         stamp_ns=stamp_ns,
         T_E_Q=values.atPose3(X(k)),
         v_E_Q=np.asarray(values.atVector(V(k)), dtype=float),
         imu_bias=values.atConstantBias(B(k)),
-        T_E_M=values.atPose3(S(k)),
-        twist_M=np.asarray(values.atVector(W(k)), dtype=float),
+        T_E_M=T_E_M,
+        twist_M=twist_M,
         gps_bias_quad=np.asarray(values.atVector(G(k)), dtype=float),
         gps_bias_ship=np.asarray(values.atVector(H(k)), dtype=float),
         heading_bias=float(values.atDouble(Y(k))),
     )
 
 
-def insert_state(values: gtsam.Values, st: KeyframeState, *, update: bool = False) -> None:
+def insert_state(values: gtsam.Values, st: KeyframeState, lever: PadLever, *, update: bool = False) -> None:
     """Put a keyframe's variables into ``values`` (``update=True``: overwrite existing ones)."""
     put = values.update if update else values.insert
     k = st.k
+    T_E_P, twist_P = lever.point(st.T_E_M, st.twist_M)
     put(X(k), st.T_E_Q)
     put(V(k), np.asarray(st.v_E_Q, dtype=float))
     put(B(k), st.imu_bias)
-    put(S(k), st.T_E_M)
-    put(W(k), np.asarray(st.twist_M, dtype=float))
+    put(S(k), T_E_P)
+    put(W(k), twist_P)
     put(G(k), np.asarray(st.gps_bias_quad, dtype=float))
     put(H(k), np.asarray(st.gps_bias_ship, dtype=float))
     put(Y(k), float(st.heading_bias))
@@ -294,7 +346,8 @@ class TagRecord:
     pim: gtsam.PreintegratedImuMeasurements | None
     T_Qe_Me: gtsam.Pose3
     dt_s: float
-    noise: gtsam.noiseModel.Base
+    noise: gtsam.noiseModel.Base  # of the factor on P (GraphBuilder.tag_noise)
+    lever: PadLever
 
     def measurement(self, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, imu_bias: gtsam.imuBias.ConstantBias, twist_M: np.ndarray) -> gtsam.Pose3:
         D_q = gtsam.Pose3() if self.pim is None else _delta_from_pim(self.pim, T_E_Q, v_E_Q, imu_bias)
@@ -304,8 +357,19 @@ class TagRecord:
     def factor(self, values: gtsam.Values) -> gtsam.BetweenFactorPose3:
         """The tag factor compensated with the states of keyframe ``k`` in ``values``."""
         k = self.k
-        Z = self.measurement(values.atPose3(X(k)), values.atVector(V(k)), values.atConstantBias(B(k)), values.atVector(W(k)))
-        return gtsam.BetweenFactorPose3(X(k), S(k), Z, self.noise)
+        twist_M = self.lever.A @ np.asarray(values.atVector(W(k)), dtype=float)
+        Z = self.measurement(values.atPose3(X(k)), values.atVector(V(k)), values.atConstantBias(B(k)), twist_M)
+        return tag_factor(k, Z, self.noise, self.lever)
+
+
+def tag_factor(k: int, Z_Q_M: gtsam.Pose3, noise: gtsam.noiseModel.Base, lever: PadLever) -> gtsam.BetweenFactorPose3:
+    """``T_Q_M`` measured at keyframe ``k`` as a factor on ``(x(k), s(k))``: ``T_Q_P = T_Q_M T_M_P``.
+
+    Its error ``Log(T_Q_P^-1 T_E_Q^-1 T_E_P) = Ad(T_P_M) e_M`` (``e_M``: the error of the pad
+    pose), so ``noise`` has the covariance ``Ad(T_P_M) Sigma_M Ad(T_P_M)^T``; the whitened
+    norm, and with it the Huber weight, is the pad's.
+    """
+    return gtsam.BetweenFactorPose3(X(k), S(k), Z_Q_M.compose(lever.T_M_P), noise)
 
 
 @dataclass(slots=True)
@@ -350,9 +414,13 @@ class GraphBuilder:
         self.all_values = gtsam.Values()
         self.history: dict[int, KeyframeState] = {}
         self.gate_d2 = float(chi2.ppf(self.cfg.gate_probability, 6))
-        self.tag_noise = gtsam.noiseModel.Robust.Create(  # one model shared by every tag factor
-            gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k), _sigmas(self.noise.tag_sigmas)
+        self.lever = PadLever(-np.array(self.cfg.ship_prior_point_M_m, dtype=float))
+        A, A_inv = self.lever.A, self.lever.A_inv
+        self.tag_noise = gtsam.noiseModel.Robust.Create(  # one model shared by every tag factor (tag_factor)
+            gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k),
+            gtsam.noiseModel.Gaussian.Covariance(A_inv @ np.diag(self.noise.tag_sigmas**2) @ A_inv.T),
         )
+        self.twist_prior = gtsam.noiseModel.Gaussian.Information(A.T @ self.noise.ship_twist_information @ A)
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
         self.events: list[EstimatorEvent] = []
         self.update_times_s: list[float] = []
@@ -523,12 +591,13 @@ class GraphBuilder:
         g.add(gtsam.PriorFactorPose3(X(k), state.T_E_Q, _sigmas(sigmas["x"])))
         g.add(gtsam.PriorFactorVector(V(k), state.v_E_Q, _sigmas(sigmas["v"])))
         g.add(gtsam.PriorFactorConstantBias(B(k), state.imu_bias, _sigmas(sigmas["b"])))
-        g.add(gtsam.PriorFactorPose3(S(k), state.T_E_M, _sigmas(sigmas["s"])))
-        g.add(gtsam.PriorFactorVector(W(k), state.twist_M, _sigmas(sigmas["w"])))
+        T_E_P, twist_P = self.lever.point(state.T_E_M, state.twist_M)
+        g.add(gtsam.PriorFactorPose3(S(k), T_E_P, _sigmas(sigmas["s"])))
+        g.add(gtsam.PriorFactorVector(W(k), twist_P, _sigmas(sigmas["w"])))
         g.add(gtsam.PriorFactorVector(G(k), state.gps_bias_quad, _sigmas(sigmas["g"])))
         g.add(gtsam.PriorFactorVector(H(k), state.gps_bias_ship, _sigmas(sigmas["h"])))
         g.add(gtsam.PriorFactorDouble(Y(k), state.heading_bias, gtsam.noiseModel.Isotropic.Sigma(1, float(sigmas["y"][0]))))
-        insert_state(self.pending.values, state)
+        insert_state(self.pending.values, state, self.lever)
         for key in keys_of(k):
             self.pending.stamps_s[key] = self.t_s(stamp_ns)
         self.k_latest = k
@@ -569,11 +638,11 @@ class GraphBuilder:
                 gtsam.StateData(S(k0), W(k0), self.t_s(prev.stamp_ns)), gtsam.StateData(S(k1), W(k1), self.t_s(t1_ns)), n.ship_psd
             )
         )
-        g.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), gtsam.noiseModel.Gaussian.Information(n.ship_twist_information)))
+        g.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), self.twist_prior))
         g.add(gauss_markov_factor(G(k0), G(k1), phi_q, _sigmas(n.gps_quad_bias_ss * math.sqrt(1.0 - phi_q**2))))
         g.add(gauss_markov_factor(H(k0), H(k1), phi_s, _sigmas(n.gps_ship_bias_ss * math.sqrt(1.0 - phi_s**2))))
         g.add(gtsam.BetweenFactorDouble(Y(k0), Y(k1), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, n.heading_walk_std * math.sqrt(dt))))
-        insert_state(self.pending.values, guess)
+        insert_state(self.pending.values, guess, self.lever)
         for key in keys_of(k1):
             self.pending.stamps_s[key] = self.t_s(t1_ns)
         self.k_latest = k1
@@ -593,9 +662,9 @@ class GraphBuilder:
 
     def _state_at(self, k: int) -> KeyframeState | None:
         if self.estimate_values.exists(X(k)):
-            return _state_from_values(self.estimate_values, k, self.kf_stamp(k))
+            return _state_from_values(self.estimate_values, k, self.kf_stamp(k), self.lever)
         if self.pending.values.exists(X(k)):
-            return _state_from_values(self.pending.values, k, self.kf_stamp(k))
+            return _state_from_values(self.pending.values, k, self.kf_stamp(k), self.lever)
         return None
 
     def _flush_measurements(self) -> None:
@@ -618,7 +687,7 @@ class GraphBuilder:
                 self.pending.graph.add(gps_bias_factor(X(k), G(k), z_k, _sigmas(n.gps_quad_sigmas)))
             else:
                 v_E_M = st.T_E_M.rotation().matrix() @ st.twist_M[3:]
-                self.pending.graph.add(gps_bias_factor(S(k), H(k), z - v_E_M * dt, _sigmas(n.gps_ship_sigmas)))
+                self.pending.graph.add(gps_bias_factor(S(k), H(k), z - v_E_M * dt, _sigmas(n.gps_ship_sigmas), self.lever.r))
         self.wait_gps = keep_gps
         keep_tags = []
         for tag in self.wait_tags:
@@ -657,7 +726,7 @@ class GraphBuilder:
         dt = (tag.stamp_ns - st.stamp_ns) / NS
         pim = self._quad_pim(st, tag.stamp_ns)
         T_Qe_Me = gtsam.Pose3(gtsam.Rot3(tag.T_Q_M.R), tag.T_Q_M.p)
-        record = TagRecord(k, pim, T_Qe_Me, dt, self.tag_noise)
+        record = TagRecord(k, pim, T_Qe_Me, dt, self.tag_noise, self.lever)
         Z = record.measurement(st.T_E_Q, st.v_E_Q, st.imu_bias, st.twist_M)
         Z_hat = st.T_E_Q.between(st.T_E_M)
         r = gtsam.Pose3.Logmap(Z_hat.between(Z))
@@ -676,7 +745,7 @@ class GraphBuilder:
             self._event(tag.stamp_ns, "tag_gate", f"tag {tag.tag_id} rejected: d2 {d2:.1f} > {self.gate_d2:.1f}")
             return
         self._event(tag.stamp_ns, "tag_gate", f"tag {tag.tag_id} accepted: d2 {d2:.1f}")
-        self.pending.graph.add(gtsam.BetweenFactorPose3(X(k), S(k), Z, self.tag_noise))
+        self.pending.graph.add(tag_factor(k, Z, self.tag_noise, self.lever))
         if self.last_tag_ns is None or tag.stamp_ns > self.last_tag_ns:
             self.last_tag_ns = tag.stamp_ns
         if self.record_all:
@@ -696,11 +765,11 @@ class GraphBuilder:
         try:
             self.estimate_values = self.solver.update(p.graph, p.values, p.stamps_s)
             k = self.k_latest
-            st = _state_from_values(self.estimate_values, k, self.kf_stamp(k))
+            st = _state_from_values(self.estimate_values, k, self.kf_stamp(k), self.lever)
             speed = max(float(np.linalg.norm(st.v_E_Q)), float(np.linalg.norm(st.twist_M[3:])))
             if not math.isfinite(speed) or speed > self.cfg.max_speed_mps:
                 raise SmootherError(f"divergence: estimated speed {speed:.1f} m/s > {self.cfg.max_speed_mps} m/s")
-            st.cov = self.solver.covariance([X(k), V(k), S(k), W(k), Y(k)])
+            st.cov = self.lever.cov_to_pad(self.solver.covariance([X(k), V(k), S(k), W(k), Y(k)]))
         except SmootherError as exc:
             self._recover(stamp_ns, str(exc))
             return
@@ -709,7 +778,7 @@ class GraphBuilder:
         if self.record_all:
             for kk in range(max(0, k - round(self.cfg.lag_s * self.cfg.keyframe_rate_hz) - 1), k + 1):
                 if self.estimate_values.exists(X(kk)):
-                    self.history[kk] = _state_from_values(self.estimate_values, kk, self.kf_stamp(kk))
+                    self.history[kk] = _state_from_values(self.estimate_values, kk, self.kf_stamp(kk), self.lever)
 
     def _recover(self, stamp_ns: int, reason: str) -> None:
         """Numerical failure: restart the graph from the last good state and the latest measurements."""

@@ -132,3 +132,56 @@ def test_ship_twist_prior_is_zero_for_a_ship_without_sideslip_at_its_centre() ->
     assert float(w @ info_slip_only @ w) == pytest.approx(0.0, abs=1e-12)
     w_pad_no_slip = np.concatenate([omega, [0.0, 2.0, 0.0]])  # what a prior on the pad itself would favour
     assert float(w_pad_no_slip @ info_slip_only @ w_pad_no_slip) == pytest.approx((v_pad[0] / 0.3) ** 2, rel=1e-9)
+
+
+@given(seed=SEEDS)
+@settings(max_examples=20, deadline=None)
+def test_pad_lever_maps_poses_twists_and_perturbations(seed: int) -> None:
+    """The deck point P and the pad M at r from it: round trip, v_M = v_P + omega x r, d_M = A d_P (numerically)."""
+    from shipnav.estimation.graph.model import PadLever
+
+    rng = np.random.default_rng(seed)
+    lever = PadLever(rng.normal(0.0, 5.0, 3))
+    T_E_P, w_P = _random_pose(rng), rng.normal(0.0, 1.0, 6)
+    T_E_M, w_M = lever.pad(T_E_P, w_P)
+    np.testing.assert_allclose(T_E_M.translation(), T_E_P.transformFrom(lever.r), atol=1e-9)
+    np.testing.assert_allclose(w_M, np.concatenate([w_P[:3], w_P[3:] + np.cross(w_P[:3], lever.r)]), atol=1e-9)
+    T_back, w_back = lever.point(T_E_M, w_M)
+    assert T_back.equals(T_E_P, 1e-9)
+    np.testing.assert_allclose(w_back, w_P, atol=1e-9)
+    # constant twist of P = constant twist w_M of M: extrapolating the pad with w_M is exact
+    dt = 0.7
+    assert lever.pad(T_E_P.compose(gtsam.Pose3.Expmap(w_P * dt)), w_P)[0].equals(T_E_M.compose(gtsam.Pose3.Expmap(w_M * dt)), 1e-9)
+    # right perturbations of P map to the pad's by A: the covariance transform of cov_to_pad
+    J = _numerical_pose_jacobian(lambda T: gtsam.Pose3.Logmap(T_E_M.between(lever.pad(T, w_P)[0])), T_E_P)
+    np.testing.assert_allclose(J, lever.A, atol=1e-5)
+    C = np.cov(rng.normal(size=(22, 40)))
+    C_M = lever.cov_to_pad(C)
+    np.testing.assert_allclose(C_M[9:15, 9:15], lever.A @ C[9:15, 9:15] @ lever.A.T, atol=1e-12)
+    np.testing.assert_allclose(C_M[15:21, 9:15], lever.A @ C[15:21, 9:15] @ lever.A.T, atol=1e-12)
+    np.testing.assert_allclose(C_M[:9, :9], C[:9, :9], atol=1e-12)
+
+
+@given(seed=SEEDS)
+@settings(max_examples=20, deadline=None)
+def test_tag_factor_on_the_deck_point_is_the_pad_tag_factor(seed: int) -> None:
+    """tag_factor on (x, P) has the same whitened error, and so the same cost, as the pad's BetweenFactorPose3 on (x, M)."""
+    from gtsam.symbol_shorthand import S, X
+
+    from shipnav.estimation.graph.model import PadLever, tag_factor
+
+    rng = np.random.default_rng(seed)
+    lever = PadLever(rng.normal(0.0, 5.0, 3))
+    sigmas = np.array([0.02, 0.02, 0.02, 0.03, 0.03, 0.03])
+    noise_M = gtsam.noiseModel.Diagonal.Sigmas(sigmas)
+    noise_P = gtsam.noiseModel.Gaussian.Covariance(lever.A_inv @ np.diag(sigmas**2) @ lever.A_inv.T)
+    T_E_Q, T_E_P = _random_pose(rng), _random_pose(rng)
+    T_E_M = lever.pad(T_E_P, np.zeros(6))[0]
+    Z = T_E_Q.between(T_E_M).compose(gtsam.Pose3.Expmap(rng.normal(0.0, 0.05, 6)))
+    values_P, values_M = gtsam.Values(), gtsam.Values()
+    for values, ship in ((values_P, T_E_P), (values_M, T_E_M)):
+        values.insert(X(0), T_E_Q)
+        values.insert(S(0), ship)
+    on_P = tag_factor(0, Z, noise_P, lever)
+    on_M = gtsam.BetweenFactorPose3(X(0), S(0), Z, noise_M)
+    assert on_P.error(values_P) == pytest.approx(on_M.error(values_M), rel=1e-6)

@@ -107,11 +107,17 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
         " 3/7/11; ekf 0.25/0.82/1.85 m). Not the GPS: with its noise raised to 5 m in the estimator the drift is 0.77 m."
         " It is dead reckoning: the relative velocity is 0.1-0.15 m/s off when the tags go (the pad sways with the"
         " deck's roll 5 m above the axis, which the constant-twist pad model follows late), and the extrapolation"
-        " cannot know the sway either"
+        " cannot know the sway either. With the motion prior on a deck point 5 m below the pad: 0.29-0.56 m"
+        " (test_deck_point_below_the_pad_drifts_less_through_a_dropout)"
     ),
 )
 def test_fgo_dropout_drift(scenario) -> None:
-    run = make_run(scenario, seed=3, duration_s=20.0, tag_dropouts_s=((14.0, 19.0),))
+    assert _dropout_drift(scenario, 3) <= 0.25
+
+
+def _dropout_drift(scenario, seed: int) -> float:
+    """Worst horizontal relative-position error through a 5 s tag dropout (14-19 s)."""
+    run = make_run(scenario, seed=seed, duration_s=20.0, tag_dropouts_s=((14.0, 19.0),))
     est = create_estimator("fgo", scenario)
     worst = 0.0
     for rec in run.records:
@@ -122,7 +128,21 @@ def test_fgo_dropout_drift(scenario) -> None:
             Tq, Tm = run.quad_pose(t), run.ship_pose(t)
             err = e.p_Qp_M - rot_z(yaw_from_R(Tq.R)).T @ (Tm.p - Tq.p)
             worst = max(worst, float(np.hypot(err[0], err[1])))
-    assert worst <= 0.25
+    return worst
+
+
+def test_deck_point_below_the_pad_drifts_less_through_a_dropout(scenario) -> None:
+    """The motion prior on a deck point 5 m below the pad turns the pad's sway into a rotation: less dropout drift
+    (measured 0.52 against 0.70 m on seed 3) and the same tracking."""
+    from shipnav.evaluation.sweep import apply_override
+
+    below = apply_override(scenario, "estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, -5.0])
+    below = apply_override(below, "estimator.fgo.ship_angular_accel_psd", [0.0005, 0.0005, 0.0001])
+    on_pad, under = _dropout_drift(scenario, 3), _dropout_drift(below, 3)
+    assert under < 0.6 and under < on_pad - 0.1
+    rows = _run_online(create_estimator("fgo", below), make_run(below, seed=1, duration_s=30.0))
+    late = rows[rows[:, 0] > 20.0]
+    assert _rms(late[:, 2]) < 0.08 and _rms(late[:, 1]) < 1.0
 
 
 def test_fgo_survives_gps_outage(scenario) -> None:
