@@ -9,7 +9,8 @@ paper scenario, optionally overridden by ``--set estimator.fgo.lag_s=2.0`` etc.)
 - ``fgo-batch`` wall time (causal pass + global solve) and the log duration;
 - stage-C relative position RMS (BFI, 3-D, at the ekf's estimate times while a tag was
   seen recently) for ekf / fgo / fgo-batch, and the heading-bias error after 10 s of tags;
-- the mean NEES of ``fgo``'s 3-D relative position over its valid estimates (chi-square, 3 dof),
+- the mean NEES of ``fgo``'s 3-D relative position over its valid estimates (chi-square, 3 dof)
+  with the 95% band of its effective sample size (:func:`shipnav.evaluation.metrics.effective_sample_size`),
   and per BFI axis (squared error over the axis variance: 1 for a consistent estimate).
 """
 
@@ -26,7 +27,7 @@ import numpy as np
 
 from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator
-from shipnav.evaluation.metrics import nees
+from shipnav.evaluation.metrics import effective_sample_size, nees, nees_band
 from shipnav.evaluation.sweep import apply_override, parse_overrides
 from shipnav.frames import rot_z, yaw_from_R
 from shipnav.io.mcap_log import LogReader, LogWriter
@@ -136,20 +137,21 @@ def main() -> None:
             err.append(e.p_Qp_M - rot_z(yaw_from_R(q.T_E_Q.R)).T @ (s.T_E_M.p - q.T_E_Q.p))
             cov.append(e.cov_relative[:3, :3])
         if not err:
-            return float("nan"), np.full(3, np.nan), 0
+            return float("nan"), (float("nan"), float("nan")), np.full(3, np.nan), 0
         err, cov = np.array(err), np.array(cov)
+        values = nees(err, cov)
         per_axis = np.mean(err**2 / np.diagonal(cov, axis1=1, axis2=2), axis=0)
-        return float(np.mean(nees(err, cov))), per_axis, len(err)
+        return float(np.mean(values)), nees_band(3, effective_sample_size(values)), per_axis, len(err)
 
     for name, ests in (("ekf", ekf), ("fgo", fgo_est), ("fgo-batch", batch_est)):
         if ests is None:
             continue
         r, h, n = errors(ests)
         print(f"{name:10s} stage-C relative RMS {r:.3f} m over {n} estimates; heading-bias error RMS after 10 s of tags {h:.2f} deg")
-    m, axes, n = mean_nees(fgo_est)
+    m, band, axes, n = mean_nees(fgo_est)
     print(
-        f"fgo relative-position NEES mean {m:.2f} over {n} valid estimates (3 dof: expect 3); "
-        f"per axis x/y/z {axes[0]:.2f} / {axes[1]:.2f} / {axes[2]:.2f} (expect 1)"
+        f"fgo relative-position NEES mean {m:.2f} over {n} valid estimates (3 dof: expect 3; 95% band of their effective "
+        f"number [{band[0]:.2f}, {band[1]:.2f}]); per axis x/y/z {axes[0]:.2f} / {axes[1]:.2f} / {axes[2]:.2f} (expect 1)"
     )
 
 

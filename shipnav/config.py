@@ -428,7 +428,10 @@ class FgoConfig(Section):
     """[estimator.fgo]: GTSAM factor-graph estimators."""
 
     lag_s: float = param(
-        2.0, "fixed-lag window (the latest keyframe's estimate is the same to 1 mm as with 3 s; tags up to lag_s late are used)", gt=0.0
+        1.0,
+        "fixed-lag window; tags up to lag_s late are used. The latest keyframe's estimate hardly depends on it (RMS and NEES the "
+        "same to 1 mm and 0.01 with 2 and 3 s) but the marginalisation's cost does (update p95 5.4-7.9 ms against ~10 ms with 2 s)",
+        gt=0.0,
     )
     keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)
     heading_bias_walk_std_dps: float = param(
@@ -450,7 +453,7 @@ class FgoConfig(Section):
         "the point of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
         "(0, 0, -5), 5 m below the pad near the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
         "it rather than an acceleration of the pad: with ship_angular_accel_psd (0.0005, 0.0005, 1e-4) the 5 s dropout drift "
-        "falls from 0.63-0.70 to 0.29-0.56 m (synthetic deck) but the relative NEES from 2.43 to 2.01 (20 paper logs), at the "
+        "falls from 0.62-0.70 to 0.28-0.53 m (synthetic deck) but the relative NEES from 2.43 to 2.01 (20 paper logs), at the "
         "same RMS",
         length=3,
     )

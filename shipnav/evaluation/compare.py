@@ -552,9 +552,9 @@ def compare_logs(
     for log in logs:
         if not Path(log).exists():
             raise LogError(f"{log}: no such log")
-    check = Scenario()
+    checked = Scenario()  # range-check the overrides once, before any worker starts
     for key, value in overrides:
-        check = apply_override(check, key, value)
+        checked = apply_override(checked, key, value)
     t0 = time.perf_counter()
     out = Path(out_dir)
     (out / "estimates").mkdir(parents=True, exist_ok=True)

@@ -19,8 +19,9 @@ built-in one per linearisation); the linear Gauss-Markov step is a built-in
   ``y_i = [psi + b_psi + eps, theta + eps, phi + eps]``).
 
 The AprilTag factor is the built-in ``BetweenFactorPose3(T_E_Q, T_E_M, T_Q_M)`` with a
-Huber kernel; the ship motion prior is the built-in ``WnoaMotionFactorPose3``; IMU
-factors are built-in preintegrated factors.
+Huber kernel (on the deck point the graph estimates, :func:`shipnav.estimation.graph.model.tag_factor`);
+the ship motion prior is the built-in ``WnoaMotionFactorPose3``; IMU factors are built-in
+preintegrated factors.
 
 Every error function returns ``(e, [H_1, H_2])`` and is tested against numerical
 derivatives in ``tests/estimation/graph/test_factors.py``.

@@ -414,7 +414,7 @@ class GraphBuilder:
         self.all_values = gtsam.Values()
         self.history: dict[int, KeyframeState] = {}
         self.gate_d2 = float(chi2.ppf(self.cfg.gate_probability, 6))
-        self.lever = PadLever(-np.array(self.cfg.ship_prior_point_M_m, dtype=float))
+        self.lever = PadLever(-np.array(self.cfg.ship_prior_point_M_m, dtype=float))  # r: the pad as seen from P
         A, A_inv = self.lever.A, self.lever.A_inv
         self.tag_noise = gtsam.noiseModel.Robust.Create(  # one model shared by every tag factor (tag_factor)
             gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k),
