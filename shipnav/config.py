@@ -433,7 +433,13 @@ class FgoConfig(Section):
         "same to 1 mm and 0.01 with 2 and 3 s) but the marginalisation's cost does (update p95 5.4-7.9 ms against ~10 ms with 2 s)",
         gt=0.0,
     )
-    keyframe_rate_hz: float = param(10.0, "keyframes per second", gt=0.0)
+    keyframe_rate_hz: float = param(
+        20.0,
+        "keyframes per second of fgo; the camera's rate puts each tag frame on a keyframe of its own. At 10 Hz every other frame "
+        "was moved to its keyframe with the twist estimated when it arrived: horizontal RMS 0.033 against 0.030 m, vertical 0.029 "
+        "against 0.025 m, NEES 2.43 against 2.97 (20 paper logs), at half the cost",
+        gt=0.0,
+    )
     heading_bias_walk_std_dps: float = param(
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
@@ -446,15 +452,24 @@ class FgoConfig(Section):
     )
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
     heading_bias_prior_std_deg: float = param(30.0, "prior std of the heading bias at start (mean 0)", gt=0.0)
-    ship_sideslip_std_mps: float = param(0.3, "prior on the ship's sideways (starboard) velocity at its centre of motion", gt=0.0)
-    ship_heave_rate_std_mps: float = param(1.0, "prior on the pad's vertical (deck-normal) velocity: the deck heaves about a mean", gt=0.0)
+    ship_sideslip_std_mps: float = param(
+        0.3,
+        "prior on the ship's sideways (starboard) velocity at its centre of motion, per keyframe at 10 Hz (scaled with the "
+        "keyframe interval, so the prior is as firm per second at any rate)",
+        gt=0.0,
+    )
+    ship_heave_rate_std_mps: float = param(
+        1.0,
+        "prior on the pad's vertical (deck-normal) velocity, per keyframe at 10 Hz (scaled likewise): the deck heaves about a mean",
+        gt=0.0,
+    )
     ship_prior_point_M_m: Vec3 = param(
         (0.0, 0.0, 0.0),
         "the point of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
         "(0, 0, -5), 5 m below the pad near the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
         "it rather than an acceleration of the pad: with ship_angular_accel_psd (0.0005, 0.0005, 1e-4) the 5 s dropout drift "
-        "falls from 0.62-0.70 to 0.28-0.53 m (synthetic deck) but the relative NEES from 2.43 to 2.01 (20 paper logs), at the "
-        "same RMS",
+        "falls from 0.62-0.74 to 0.27-0.52 m (synthetic deck) but the relative NEES from 2.97 to NEESP (20 paper logs), at "
+        "about the same RMS",
         length=3,
     )
     ship_angular_accel_psd: Vec3 = param(
@@ -481,6 +496,9 @@ class FgoConfig(Section):
     ship_init_wait_s: float = param(1.5, "ship GPS fixes to collect before initialising the ship's course", ge=0.0)
     max_speed_mps: float = param(60.0, "an estimated speed above this is a divergence: reset", gt=0.0)
     batch_iterations: int = param(8, "Gauss-Newton iterations of fgo-batch", ge=1)
+    batch_keyframe_rate_hz: float = param(
+        10.0, "keyframes per second of fgo-batch (its tag factors are rebuilt from smoothed states, so 20 Hz gains nothing)", gt=0.0
+    )
     batch_causal_solve_every: int = param(
         10, "fgo-batch's causal pass (initial values, tag gate) updates its smoother every this many keyframes", ge=1
     )

@@ -10,6 +10,10 @@ factor's motion compensation depends on the keyframe's states (:class:`~shipnav.
 the solve is repeated ``batch_tag_passes`` times, each with the tag factors rebuilt from
 the previous solution (the first from the causal pass's smoothed states).
 
+Its keyframes come at ``batch_keyframe_rate_hz`` (10 Hz), not ``fgo``'s camera rate: the rebuilt
+tag factors compensate the motion between a keyframe and the exposure with smoothed states,
+so the lower rate costs no accuracy and halves the time.
+
 Through the :class:`~shipnav.estimation.base.Estimator` protocol it is a smoother, not
 a filter: ``estimate(stamp)`` solves (lazily, once per new data) the graph of everything
 processed so far, so feed the whole log first (:func:`shipnav.evaluation.offline.run_estimator_over_log`
@@ -74,7 +78,10 @@ class FgoBatchEstimator:
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.builder = GraphBuilder(scenario, self.name, record_all=True, solve_every=scenario.estimator.fgo.batch_causal_solve_every)
+        cfg = scenario.estimator.fgo
+        self.builder = GraphBuilder(
+            scenario, self.name, record_all=True, solve_every=cfg.batch_causal_solve_every, keyframe_rate_hz=cfg.batch_keyframe_rate_hz
+        )
         self._solved: dict[int, KeyframeState] | None = None
         self._n_solved = -1
         self.final_error: float | None = None

@@ -76,6 +76,7 @@ __all__ = [
 
 NS = 1_000_000_000
 GRAVITY_MPS2 = 9.81
+TWIST_PRIOR_REFERENCE_S = 0.1  # the keyframe interval the twist prior's stds are given for (ship_twist_information)
 _DEG = math.pi / 180.0
 
 
@@ -164,7 +165,11 @@ def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float, heave
     velocity ``v_z ~ N(0, sigma_heave^2)``: the deck heaves about a mean, so without tags the
     graph does not extrapolate the last heave rate for seconds (a WNOA twist alone would).
     The other terms are weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates
-    about level), yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``.
+    about level), yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``. The stds are those of
+    one keyframe at 10 Hz (``TWIST_PRIOR_REFERENCE_S``); :class:`GraphBuilder` scales the
+    information with its keyframe interval. (Unscaled at 20 Hz, the prior pulled the heave rate
+    to zero within a few keyframes of the tags leaving the view low over the deck, and one of
+    50 closed-loop landings came down 0.43 m off.)
     """
     r = np.asarray(lever_M_m, dtype=float)
     a = np.array([0.0, -r[2], r[1], 1.0, 0.0, 0.0])
@@ -399,7 +404,9 @@ class GraphBuilder:
     solved covariance.
     """
 
-    def __init__(self, scenario: Scenario, source: str, *, record_all: bool = False, solve_every: int = 1) -> None:
+    def __init__(
+        self, scenario: Scenario, source: str, *, record_all: bool = False, solve_every: int = 1, keyframe_rate_hz: float | None = None
+    ) -> None:
         self.scenario = scenario
         self.source = source
         self.cfg = scenario.estimator.fgo
@@ -407,7 +414,8 @@ class GraphBuilder:
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self.T_Q_C = Camera.from_config(scenario.camera).T_Q_C
         self.T_M_tag = {t.tag_id: Transform(np.eye(3), np.array([t.offset_M_m[0], t.offset_M_m[1], 0.0])) for t in scenario.tag.pad}
-        self.dt_ns = round(NS / self.cfg.keyframe_rate_hz)
+        self.keyframe_rate_hz = self.cfg.keyframe_rate_hz if keyframe_rate_hz is None else keyframe_rate_hz
+        self.dt_ns = round(NS / self.keyframe_rate_hz)
         self.record_all = record_all
         self.solve_every = max(1, int(solve_every))
         self.all_factors = gtsam.NonlinearFactorGraph()
@@ -420,7 +428,10 @@ class GraphBuilder:
             gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k),
             gtsam.noiseModel.Gaussian.Covariance(A_inv @ np.diag(self.noise.tag_sigmas**2) @ A_inv.T),
         )
-        self.twist_prior = gtsam.noiseModel.Gaussian.Information(A.T @ self.noise.ship_twist_information @ A)
+        # the twist prior is a density in time: its stds are those of one keyframe at 10 Hz, and each keyframe gets the
+        # information of its own interval, so the prior holds the twist as firmly per second at any keyframe rate
+        per_keyframe = (self.dt_ns / NS) / TWIST_PRIOR_REFERENCE_S
+        self.twist_prior = gtsam.noiseModel.Gaussian.Information(per_keyframe * (A.T @ self.noise.ship_twist_information @ A))
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
         self.events: list[EstimatorEvent] = []
         self.update_times_s: list[float] = []
@@ -776,7 +787,7 @@ class GraphBuilder:
         self.update_times_s.append(time.perf_counter() - t_start)
         self.latest = st
         if self.record_all:
-            for kk in range(max(0, k - round(self.cfg.lag_s * self.cfg.keyframe_rate_hz) - 1), k + 1):
+            for kk in range(max(0, k - round(self.cfg.lag_s * self.keyframe_rate_hz) - 1), k + 1):
                 if self.estimate_values.exists(X(kk)):
                     self.history[kk] = _state_from_values(self.estimate_values, kk, self.kf_stamp(kk), self.lever)
 

@@ -72,7 +72,7 @@ def test_fgo_updates_and_gate_events(nominal) -> None:
     events = est.drain_events()
     gate = [e for e in events if e.kind == "tag_gate"]
     assert len(gate) > 500 and all("accepted" in e.detail for e in gate)
-    assert len(est.update_times_s) == pytest.approx(300, abs=20)  # one smoother update per 10 Hz keyframe
+    assert len(est.update_times_s) == pytest.approx(600, abs=40)  # one smoother update per keyframe (20 Hz over 30 s)
 
 
 def test_fgo_delayed_tags_inserted_at_exposure(scenario) -> None:
@@ -103,11 +103,11 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "figure not reached: 0.70 m worst horizontal drift through the 5 s dropout (seed 3; 0.62-0.70 m on seeds"
-        " 3/7/11; ekf 0.25/0.82/1.85 m). Not the GPS: with its noise raised to 5 m in the estimator the drift is 0.77 m."
+        "figure not reached: 0.67 m worst horizontal drift through the 5 s dropout (seed 3; 0.62-0.74 m on seeds"
+        " 3/7/11; ekf 0.25/0.82/1.85 m). Not the GPS: with its noise raised to 5 m in the estimator the drift is 0.79 m."
         " It is dead reckoning: the relative velocity is 0.1-0.15 m/s off when the tags go (the pad sways with the"
         " deck's roll 5 m above the axis, which the constant-twist pad model follows late), and the extrapolation"
-        " cannot know the sway either. With the motion prior on a deck point 5 m below the pad: 0.28-0.53 m"
+        " cannot know the sway either. With the motion prior on a deck point 5 m below the pad: 0.27-0.52 m"
         " (test_deck_point_below_the_pad_drifts_less_through_a_dropout)"
     ),
 )
@@ -133,7 +133,7 @@ def _dropout_drift(scenario, seed: int) -> float:
 
 def test_deck_point_below_the_pad_drifts_less_through_a_dropout(scenario) -> None:
     """The motion prior on a deck point 5 m below the pad turns the pad's sway into a rotation: less dropout drift
-    (measured 0.53 against 0.70 m on seed 3) and the same tracking."""
+    (measured 0.52 against 0.67 m on seed 3) and the same tracking."""
     from shipnav.evaluation.sweep import apply_override
 
     below = apply_override(scenario, "estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, -5.0])
