@@ -468,7 +468,7 @@ class FgoConfig(Section):
         "the point of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
         "(0, 0, -5), 5 m below the pad near the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
         "it rather than an acceleration of the pad: with ship_angular_accel_psd (0.0005, 0.0005, 1e-4) the 5 s dropout drift "
-        "falls from 0.62-0.74 to 0.27-0.52 m (synthetic deck) but the relative NEES from 2.97 to NEESP (20 paper logs), at "
+        "falls from 0.62-0.74 to 0.27-0.52 m (synthetic deck) but the relative NEES from 2.97 to 2.53 (20 paper logs), at "
         "about the same RMS",
         length=3,
     )
