@@ -185,3 +185,17 @@ def test_tag_factor_on_the_deck_point_is_the_pad_tag_factor(seed: int) -> None:
     on_P = tag_factor(0, Z, noise_P, lever)
     on_M = gtsam.BetweenFactorPose3(X(0), S(0), Z, noise_M)
     assert on_P.error(values_P) == pytest.approx(on_M.error(values_M), rel=1e-6)
+
+
+def test_twist_prior_is_as_firm_per_second_at_any_keyframe_rate() -> None:
+    """Each keyframe's twist prior carries the information of its interval: at 20 Hz half of each 10 Hz one."""
+    from shipnav.config import Scenario
+    from shipnav.estimation.graph.model import GraphBuilder
+    from shipnav.evaluation.sweep import apply_override
+
+    info = {
+        hz: GraphBuilder(apply_override(Scenario(), "estimator.fgo.keyframe_rate_hz", hz), "fgo").twist_prior.information()
+        for hz in (10.0, 20.0)
+    }
+    np.testing.assert_allclose(info[20.0], 0.5 * info[10.0], rtol=1e-12, atol=1e-12)
+    assert info[10.0][3, 3] == pytest.approx(1.0 / 0.3**2, rel=1e-9)  # the sideslip std as given, at the reference rate
