@@ -430,7 +430,7 @@ class FgoConfig(Section):
     lag_s: float = param(
         1.0,
         "fixed-lag window; tags up to lag_s late are used. The latest keyframe's estimate hardly depends on it (RMS and NEES the "
-        "same to 1 mm and 0.01 with 2 and 3 s) but the marginalisation's cost does (update p95 5.4-7.9 ms against ~10 ms with 2 s)",
+        "same to 1 mm and 0.01 with 2 and 3 s) but the marginalisation's cost does (10 Hz keyframes: update p95 5.4-7.9 ms against ~10 ms with 2 s)",
         gt=0.0,
     )
     keyframe_rate_hz: float = param(
@@ -446,8 +446,8 @@ class FgoConfig(Section):
     tag_robust_k: float = param(
         3.5,
         "Huber threshold of the tag factors; gtsam applies it to the whitened 6-D residual's norm, so k ~ sqrt(chi2_6(0.95)) = 3.5 "
-        "leaves inliers at full weight (k = 1.345 down-weighted nearly every tag: median norm 2.3; relative NEES 2.15-2.78 "
-        "against 2.58-3.01 now on paper logs, RMS no worse)",
+        "leaves inliers at full weight (k = 1.345 down-weighted nearly every tag, median norm 2.3: with 10 Hz keyframes the "
+        "relative NEES was 2.15-2.78 against 2.58-3.01 with k = 3.5 on 7 paper logs, the RMS no worse)",
         gt=0.0,
     )
     gate_probability: float = param(0.999, "chi-square gate probability for tag factors", gt=0.0, lt=1.0)
