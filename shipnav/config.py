@@ -430,7 +430,8 @@ class FgoConfig(Section):
     lag_s: float = param(
         1.0,
         "fixed-lag window; tags up to lag_s late are used. The latest keyframe's estimate hardly depends on it (RMS and NEES the "
-        "same to 1 mm and 0.01 with 2 and 3 s) but the marginalisation's cost does (10 Hz keyframes: update p95 5.4-7.9 ms against ~10 ms with 2 s)",
+        "same to 1 mm and 0.01 with 2 and 3 s) but the marginalisation's cost does (10 Hz keyframes: update p95 5.4-7.9 ms "
+        "against ~10 ms with 2 s)",
         gt=0.0,
     )
     keyframe_rate_hz: float = param(
