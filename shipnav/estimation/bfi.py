@@ -164,6 +164,7 @@ class BfiRelativeFilter:
         self.last_tag_ns: int | None = None
         self.init_ns: int | None = None  # exposure time of the detection that (re-)initialised the filter
         self._min_span_ns = int(cfg.min_tag_span_s * 1e9)
+        self._max_coast_var = cfg.max_coast_std_m**2
         self._rejects = 0
         # last IMU sample's input: (stamp, yaw rate, a_in, roll, pitch, attitude variance)
         self._last: tuple[int, float, np.ndarray, float, float] | None = None
@@ -403,13 +404,19 @@ class BfiRelativeFilter:
             self._propagate(x, P, R_pad, dt, yaw_rate * dt, a_in, roll, pitch)
         return x, P, R_pad
 
-    def relative_valid(self, stamp_ns: int) -> bool:
-        """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``, and tags have been
+    def relative_valid(self, stamp_ns: int, P: np.ndarray) -> bool:
+        """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``, tags have been
         tracked over at least ``min_tag_span_s`` since the initialisation (after a glimpse the
-        velocity is still the inertial filters', metres per second off with the heading bias)."""
+        velocity is still the inertial filters', metres per second off with the heading bias),
+        and the horizontal position std of ``P`` (the state at ``stamp_ns``) is at most
+        ``max_coast_std_m`` (a coast on a poor velocity ends before the timeout)."""
         if not self.initialised or self.last_tag_ns is None or self.init_ns is None:
             return False
-        return stamp_ns - self.last_tag_ns <= self.timeout_ns and self.last_tag_ns - self.init_ns >= self._min_span_ns
+        return (
+            stamp_ns - self.last_tag_ns <= self.timeout_ns
+            and self.last_tag_ns - self.init_ns >= self._min_span_ns
+            and max(P[0, 0], P[1, 1]) <= self._max_coast_var
+        )
 
 
 @numba.njit(cache=True)

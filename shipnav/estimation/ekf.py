@@ -65,7 +65,6 @@ class EkfEstimator:
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._to_enu = EnuGeodetic(self.datum).to_enu
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
-        self._max_coast_var = cfg.max_coast_std_m**2
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
 
@@ -127,7 +126,7 @@ class EkfEstimator:
             v_E_S=xs[3:],
             p_Qp_M=xr[:3],
             v_Qp_M=xr[3:],
-            relative_valid=rel.relative_valid(stamp_ns) and max(Pr[0, 0], Pr[1, 1]) <= self._max_coast_var,
+            relative_valid=rel.relative_valid(stamp_ns, Pr),
             heading_bias_rad=0.0,
             cov_quad=self.quad.kf.reported_cov(Pq),
             cov_ship=cov_ship,
