@@ -29,7 +29,7 @@ from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator
 from shipnav.evaluation.metrics import effective_sample_size, nees, nees_band
 from shipnav.evaluation.sweep import apply_override, parse_overrides
-from shipnav.frames import rot_z, yaw_from_R
+from shipnav.frames import relative_position_bfi
 from shipnav.io.mcap_log import LogReader, LogWriter
 from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.records import ImuSample, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth
@@ -112,15 +112,18 @@ def main() -> None:
         batch_est = [batch.estimate(t) for t in query]
         print(f"fgo-batch: {duration_s:.0f} s log: causal pass {t1 - t0:.1f} s + global solve {t2 - t1:.1f} s = {t2 - t0:.1f} s")
 
+    def relative_error(e: NavEstimate) -> np.ndarray:
+        """The estimate's BFI relative position minus the truth's, at the nearest truth samples."""
+        q, s = _nearest(quads, q_st, e.stamp_ns), _nearest(ships, s_st, e.stamp_ns)
+        return e.p_Qp_M - relative_position_bfi(q.T_E_Q, s.T_E_M.p)
+
     def errors(ests):
         rel, hb = [], []
         first_valid = None
         for e_ekf, e in zip(ekf, ests, strict=True):
             if e is None or not e_ekf.relative_valid:
                 continue
-            q, s = _nearest(quads, q_st, e.stamp_ns), _nearest(ships, s_st, e.stamp_ns)
-            p_rel = rot_z(yaw_from_R(q.T_E_Q.R)).T @ (s.T_E_M.p - q.T_E_Q.p)
-            rel.append(float(np.linalg.norm(e.p_Qp_M - p_rel)))
+            rel.append(float(np.linalg.norm(relative_error(e))))
             first_valid = e.stamp_ns if first_valid is None else first_valid
             if e.stamp_ns - first_valid > 10e9:
                 b = _nearest(biases, b_st, e.stamp_ns)
@@ -133,8 +136,7 @@ def main() -> None:
         for e in ests:
             if e is None or not e.relative_valid or e.cov_relative[0, 0] <= 0.0:
                 continue
-            q, s = _nearest(quads, q_st, e.stamp_ns), _nearest(ships, s_st, e.stamp_ns)
-            err.append(e.p_Qp_M - rot_z(yaw_from_R(q.T_E_Q.R)).T @ (s.T_E_M.p - q.T_E_Q.p))
+            err.append(relative_error(e))
             cov.append(e.cov_relative[:3, :3])
         if not err:
             return float("nan"), (float("nan"), float("nan")), np.full(3, np.nan), 0

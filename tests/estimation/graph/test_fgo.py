@@ -10,7 +10,7 @@ import pytest
 
 from shipnav.estimation.base import create_estimator
 from shipnav.estimation.graph.model import FixedLagSolver, SmootherError
-from shipnav.frames import rot_z, yaw_from_R
+from shipnav.frames import relative_position_bfi
 from shipnav.records import ImuSample, TagDetections
 
 from .conftest import make_run
@@ -29,8 +29,7 @@ def _run_online(estimator, run, every_ns: int = 100_000_000):
 
 def _errors(run, t, e):
     Tq, Tm = run.quad_pose(t), run.ship_pose(t)
-    p_rel = rot_z(yaw_from_R(Tq.R)).T @ (Tm.p - Tq.p)
-    err = e.p_Qp_M - p_rel
+    err = e.p_Qp_M - relative_position_bfi(Tq, Tm.p)
     P = e.cov_relative[:3, :3]
     nees = float(err @ np.linalg.solve(P, err)) if P[0, 0] > 0 else math.nan
     return t, math.degrees(e.heading_bias_rad - run.heading_bias(t)), float(np.linalg.norm(err)), nees, float(e.relative_valid)
@@ -111,8 +110,8 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
         " (test_deck_point_below_the_pad_drifts_less_through_a_dropout)"
     ),
 )
-def test_fgo_dropout_drift(scenario) -> None:
-    assert _dropout_drift(scenario, 3) <= 0.25
+def test_fgo_dropout_drift(pad_dropout_drift) -> None:
+    assert pad_dropout_drift <= 0.25
 
 
 def _dropout_drift(scenario, seed: int) -> float:
@@ -126,20 +125,28 @@ def _dropout_drift(scenario, seed: int) -> float:
             t = rec.stamp_ns / 1e9
             e = est.estimate(rec.stamp_ns)
             Tq, Tm = run.quad_pose(t), run.ship_pose(t)
-            err = e.p_Qp_M - rot_z(yaw_from_R(Tq.R)).T @ (Tm.p - Tq.p)
+            err = e.p_Qp_M - relative_position_bfi(Tq, Tm.p)
             worst = max(worst, float(np.hypot(err[0], err[1])))
     return worst
 
 
-def test_deck_point_below_the_pad_drifts_less_through_a_dropout(scenario) -> None:
+@pytest.fixture(scope="module")
+def pad_dropout_drift() -> float:
+    """The default graph's dropout drift on seed 3 (the figure, and the baseline of the deck-point test)."""
+    from shipnav.config import Scenario
+
+    return _dropout_drift(Scenario(), 3)
+
+
+def test_deck_point_below_the_pad_drifts_less_through_a_dropout(scenario, pad_dropout_drift) -> None:
     """The motion prior on a deck point 5 m below the pad turns the pad's sway into a rotation: less dropout drift
     (measured 0.52 against 0.67 m on seed 3) and the same tracking."""
     from shipnav.evaluation.sweep import apply_override
 
     below = apply_override(scenario, "estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, -5.0])
     below = apply_override(below, "estimator.fgo.ship_angular_accel_psd", [0.0005, 0.0005, 0.0001])
-    on_pad, under = _dropout_drift(scenario, 3), _dropout_drift(below, 3)
-    assert under < 0.6 and under < on_pad - 0.1
+    under = _dropout_drift(below, 3)
+    assert under < 0.6 and under < pad_dropout_drift - 0.1
     rows = _run_online(create_estimator("fgo", below), make_run(below, seed=1, duration_s=30.0))
     late = rows[rows[:, 0] > 20.0]
     assert _rms(late[:, 2]) < 0.08 and _rms(late[:, 1]) < 1.0
