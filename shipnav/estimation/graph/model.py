@@ -203,7 +203,7 @@ class PadLever:
     a constant twist of M, so extrapolating the pad with ``twist_M`` is exact.
     """
 
-    __slots__ = ("A", "A_inv", "T_M_P", "T_P_M", "r")
+    __slots__ = ("A", "A_inv", "T_M_P", "T_P_M", "_T_cov", "r")
 
     def __init__(self, r_M_m: np.ndarray) -> None:
         self.r = np.asarray(r_M_m, dtype=float).copy()
@@ -211,6 +211,9 @@ class PadLever:
         self.T_M_P = self.T_P_M.inverse()
         self.A = self.T_M_P.AdjointMap()  # P tangent / twist -> M
         self.A_inv = self.T_P_M.AdjointMap()
+        self._T_cov = np.eye(22)  # [x, v, s, w, y]: s and w map by A
+        self._T_cov[9:15, 9:15] = self.A
+        self._T_cov[15:21, 15:21] = self.A
 
     def pad(self, T_E_P: gtsam.Pose3, twist_P: np.ndarray) -> tuple[gtsam.Pose3, np.ndarray]:
         return T_E_P.compose(self.T_P_M), self.A @ np.asarray(twist_P, dtype=float)
@@ -220,10 +223,7 @@ class PadLever:
 
     def cov_to_pad(self, cov: np.ndarray) -> np.ndarray:
         """The joint marginal of ``[x, v, s, w, y]`` with s, w of P -> with s, w of M."""
-        T = np.eye(22)
-        T[9:15, 9:15] = self.A
-        T[15:21, 15:21] = self.A
-        return T @ cov @ T.T
+        return self._T_cov @ cov @ self._T_cov.T
 
 
 def _state_from_values(values: gtsam.Values, k: int, stamp_ns: int, lever: PadLever) -> KeyframeState:
