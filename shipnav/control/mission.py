@@ -201,15 +201,13 @@ class Mission:
         """Advance the search spiral ``r = R0 (1 + theta / 2 pi)`` by ``dt``; its offset and velocity."""
         m = self.cfg_mission
         r0 = m.search_radius_m
-        speed = 2 * math.pi * r0 / m.search_period_s
-        radius = r0 * (1 + self.search_theta / (2 * math.pi))
-        rate = speed / radius
+        growth = r0 / (2 * math.pi)  # dr / dtheta
+        rate = (2 * math.pi * r0 / m.search_period_s) / (r0 + growth * self.search_theta)  # constant ground speed
         self.search_theta += rate * dt
-        c, s = math.cos(self.search_theta), math.sin(self.search_theta)
-        radius = r0 * (1 + self.search_theta / (2 * math.pi))
-        offset = radius * np.array([c, s])
-        v_offset = radius * rate * np.array([-s, c]) + (r0 / (2 * math.pi)) * rate * np.array([c, s])
-        return offset, v_offset
+        radius = r0 + growth * self.search_theta
+        radial = np.array([math.cos(self.search_theta), math.sin(self.search_theta)])
+        tangential = np.array([-radial[1], radial[0]])
+        return radius * radial, rate * (radius * tangential + growth * radial)
 
     def _hold_descent(self, est: NavEstimate, height: float, horizontal_error: float) -> bool:
         """Whether to hold the height this tick instead of descending.
