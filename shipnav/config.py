@@ -444,6 +444,14 @@ class FgoConfig(Section):
     heading_bias_walk_std_dps: float = param(
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
+    attitude_reports: str = param(
+        "keyframe",
+        "which of the autopilot's attitude reports enter the graph: the one at each keyframe, or all of them, carried to their "
+        "keyframe with the gyro and averaged (std / sqrt(n): right for the simulator's white report noise, overconfident for "
+        "a real autopilot's filtered, correlated attitude). 'all' on 7 paper logs: stage-C RMS 2-12% lower on every log, "
+        "heading-bias error the same on average (0.83 deg), over 1 deg on 3 logs against 2",
+        choices=("keyframe", "all"),
+    )
     tag_robust_k: float = param(
         3.5,
         "Huber threshold of the tag factors; gtsam applies it to the whitened 6-D residual's norm, so k ~ sqrt(chi2_6(0.95)) = 3.5 "

@@ -450,6 +450,7 @@ class GraphBuilder:
         self.pending = _Pending()
         self.pim: gtsam.PreintegratedImuMeasurements | None = None
         self.pim_start_ns = 0
+        self.attitude_reports: list[np.ndarray] = []  # R_E_Q at the latest keyframe from each report since (_add_attitude_report)
         self.last_imu: ImuSample | None = None
         self.imu_buffer: deque[ImuSample] = deque()
         self.wait_gps: list[tuple[GpsSource, int, np.ndarray]] = []
@@ -518,9 +519,19 @@ class GraphBuilder:
             t_kf = self.kf_stamp(self.k_latest + 1)
             self._integrate(imu, t_prev, t_kf)
             t_prev = t_kf
+            if imu.stamp_ns == t_kf:
+                self._add_attitude_report(imu)
             self._new_keyframe(imu)
         self._integrate(imu, t_prev, imu.stamp_ns)
+        if imu.stamp_ns > self.kf_stamp(self.k_latest):
+            self._add_attitude_report(imu)
         self.last_imu = imu
+
+    def _add_attitude_report(self, imu: ImuSample) -> None:
+        """``attitude_reports = "all"``: keep the reported attitude of a sample in the open keyframe interval, carried
+        back to the interval's first keyframe with the gyro (``R_rep dR^T``)."""
+        if self.cfg.attitude_reports == "all":
+            self.attitude_reports.append(np.asarray(imu.R_E_Q_reported, dtype=float) @ self.pim.deltaRij().matrix().T)  # type: ignore[union-attr]
 
     def _integrate(self, imu: ImuSample, t0_ns: int, t1_ns: int) -> None:
         dt = (t1_ns - t0_ns) / NS
@@ -612,8 +623,9 @@ class GraphBuilder:
         for key in keys_of(k):
             self.pending.stamps_s[key] = self.t_s(stamp_ns)
         self.k_latest = k
-        self._add_keyframe_measurements(k, self.last_imu)
+        self._add_keyframe_measurements(k, [] if self.last_imu is None else [np.asarray(self.last_imu.R_E_Q_reported, dtype=float)])
         self.pim = gtsam.PreintegratedImuMeasurements(self.noise.imu_params, state.imu_bias)
+        self.attitude_reports = []
         self.pim_start_ns = stamp_ns
         self.latest = state
         self._solve(stamp_ns)
@@ -658,17 +670,28 @@ class GraphBuilder:
             self.pending.stamps_s[key] = self.t_s(t1_ns)
         self.k_latest = k1
         self.latest = guess
-        self._add_keyframe_measurements(k1, imu)
+        if self.cfg.attitude_reports == "all":
+            dR = self.pim.deltaRij().matrix()
+            reports = [R @ dR for R in self.attitude_reports]
+        else:
+            reports = [np.asarray(imu.R_E_Q_reported, dtype=float)]
+        self._add_keyframe_measurements(k1, reports)
         self.pim = gtsam.PreintegratedImuMeasurements(n.imu_params, prev.imu_bias)
+        self.attitude_reports = []
         self.pim_start_ns = t1_ns
         if k1 % self.solve_every == 0:
             self._solve(t1_ns)
         else:
             guess.cov = prev.cov
 
-    def _add_keyframe_measurements(self, k: int, imu: ImuSample | None) -> None:
-        if imu is not None:
-            self.pending.graph.add(heading_attitude_factor(X(k), Y(k), imu.R_E_Q_reported, _sigmas(self.noise.attitude_sigmas)))
+    def _add_keyframe_measurements(self, k: int, reports: list[np.ndarray]) -> None:
+        """The reported attitude at keyframe ``k`` (the mean of ``reports``, std / sqrt(n)), then every waiting measurement."""
+        if reports:
+            ref = reports[-1]
+            mean = np.mean([gtsam.Rot3.Logmap(gtsam.Rot3(ref.T @ R)) for R in reports], axis=0)
+            R_rep = ref @ gtsam.Rot3.Expmap(mean).matrix()
+            noise = _sigmas(self.noise.attitude_sigmas / math.sqrt(len(reports)))
+            self.pending.graph.add(heading_attitude_factor(X(k), Y(k), R_rep, noise))
         self._flush_measurements()
 
     def _state_at(self, k: int) -> KeyframeState | None:

@@ -212,3 +212,25 @@ def test_fgo_batch_beats_online(scenario, nominal) -> None:
     online = rows[rows[:, 0] > 20.0]
     assert _rms(brows[:, 2]) < 0.7 * _rms(online[:, 2])
     assert _rms(brows[:, 1]) < 1.0
+
+
+def test_fgo_can_average_every_attitude_report(scenario, monkeypatch) -> None:
+    """``attitude_reports = "all"``: one attitude factor per keyframe from the 5 reports of its 100 Hz interval
+    (std / sqrt(5)), and the graph still tracks."""
+    from shipnav.estimation.graph import model
+    from shipnav.evaluation.sweep import apply_override
+
+    every = apply_override(scenario, "estimator.fgo.attitude_reports", "all")
+    sigmas = []
+    wrapped = model.heading_attitude_factor
+
+    def recording(pose_key, heading_key, R_rep, noise):
+        sigmas.append(noise.sigmas())
+        return wrapped(pose_key, heading_key, R_rep, noise)
+
+    monkeypatch.setattr(model, "heading_attitude_factor", recording)
+    rows = _run_online(create_estimator("fgo", every), make_run(every, seed=1, duration_s=30.0))
+    ratio = np.array(sigmas[1:]) / model.GraphNoise.from_scenario(every).attitude_sigmas
+    np.testing.assert_allclose(ratio, 1.0 / math.sqrt(5.0))  # every keyframe after the first (one report at start)
+    late = rows[rows[:, 0] > 20.0]
+    assert _rms(late[:, 2]) < 0.08 and late[:, 4].all()
