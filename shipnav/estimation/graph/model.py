@@ -21,7 +21,8 @@ symbol     type                        meaning
 Factors: preintegrated IMU between keyframes (Forster et al.), bias random walk,
 Gauss-Markov GPS biases ``b_{k+1} = phi b_k + w``, GPS ``y_g = P + b_P + eps``
 (PAPER.md "Sensor models"), the reported attitude ``R_rep = Rz(b_psi) R_E_Q`` with a
-random-walk ``b_psi``, the ship's white-noise-on-acceleration motion prior (constant
+random-walk ``b_psi`` (the report at each keyframe, or with ``attitude_reports = "all"`` the mean
+of every report since the last one, carried to the keyframe with the gyro), the ship's white-noise-on-acceleration motion prior (constant
 body twist, so it follows an arc) with a no-sideslip prior at the ship's centre of motion
 tying the pad's heading to its course (:func:`ship_twist_information`), and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
 ``BetweenFactorPose3(x, s)`` behind a chi-square gate.
@@ -687,9 +688,10 @@ class GraphBuilder:
     def _add_keyframe_measurements(self, k: int, reports: list[np.ndarray]) -> None:
         """The reported attitude at keyframe ``k`` (the mean of ``reports``, std / sqrt(n)), then every waiting measurement."""
         if reports:
-            ref = reports[-1]
-            mean = np.mean([gtsam.Rot3.Logmap(gtsam.Rot3(ref.T @ R)) for R in reports], axis=0)
-            R_rep = ref @ gtsam.Rot3.Expmap(mean).matrix()
+            R_rep = ref = reports[-1]
+            if len(reports) > 1:
+                mean = np.mean([gtsam.Rot3.Logmap(gtsam.Rot3(ref.T @ R)) for R in reports], axis=0)
+                R_rep = ref @ gtsam.Rot3.Expmap(mean).matrix()
             noise = _sigmas(self.noise.attitude_sigmas / math.sqrt(len(reports)))
             self.pending.graph.add(heading_attitude_factor(X(k), Y(k), R_rep, noise))
         self._flush_measurements()
