@@ -445,11 +445,12 @@ class FgoConfig(Section):
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
     attitude_reports: str = param(
-        "keyframe",
+        "all",
         "which of the autopilot's attitude reports enter the graph: the one at each keyframe, or all of them, carried to their "
         "keyframe with the gyro and averaged (std / sqrt(n): right for the simulator's white report noise, overconfident for "
-        "a real autopilot's filtered, correlated attitude). 'all' on 7 paper logs: stage-C RMS 2-12% lower on every log, "
-        "heading-bias error the same on average (0.83 deg), over 1 deg on 3 logs against 2",
+        "a real autopilot's filtered, correlated attitude: use 'keyframe' there). With the graph before the deck model, 'all' "
+        "gave a 2-12% lower stage-C RMS on each of 7 paper logs and the same heading-bias error; with the deck model it halves "
+        "the quadrotor's share of the dropout drift (its tilt error leaks gravity into the dead reckoning)",
         choices=("keyframe", "all"),
     )
     tag_robust_k: float = param(
@@ -473,21 +474,42 @@ class FgoConfig(Section):
         gt=0.0,
     )
     ship_prior_point_M_m: Vec3 = param(
-        (0.0, 0.0, 0.0),
+        (0.0, 0.0, -5.0),
         "the point of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
-        "(0, 0, -5), 5 m below the pad near the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
-        "it rather than an acceleration of the pad: with ship_angular_accel_psd (0.0005, 0.0005, 1e-4) the 5 s dropout drift "
-        "falls from 0.62-0.74 to 0.27-0.52 m (synthetic deck) but the relative NEES from 2.97 to 2.53 (20 paper logs), at "
-        "about the same RMS",
+        "(0, 0, -5), 5 m below the pad on the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
+        "it (the deck-tilt oscillator predicts it) and leaves P itself on the ship's smooth track (stiff horizontal PSD); "
+        "(0, 0, 0) is the pad, as before the deck model",
         length=3,
     )
+    deck_tilt_periods_s: Vec2 = param(
+        (5.0, 9.0),
+        "natural periods of the deck's tilt about the pad's x (starboard: pitch) and y (forward: roll) axes ([ship.deck]'s "
+        "pitch_period_s and roll_period_s) for a damped-oscillator prior on the ship's roll and pitch about level "
+        "(factors.deck_tilt_error): without the tags the graph predicts the pad's sway instead of extrapolating it. (0, 0) "
+        "turns it off and puts a mean-0 prior on the roll and pitch rates instead (the model before)",
+        ge=0.0,
+        length=2,
+    )
+    deck_tilt_damping: Vec2 = param((0.3, 0.1), "damping ratios of those oscillators (x, y), [ship.deck] damping_ratio", ge=0.0, length=2)
+    deck_tilt_accel_psd: Vec2 = param(
+        (1e-4, 1e-4),
+        "power spectral density of the oscillators' forcing (x, y), rad^2/s^3; a stationary tilt std sigma needs "
+        "4 zeta w0^3 sigma^2 (paper deck: roll 1.4 deg at 9 s, pitch 0.45 deg: ~1e-4)",
+        gt=0.0,
+        length=2,
+    )
     ship_angular_accel_psd: Vec3 = param(
-        (0.02, 0.02, 1e-4), "WNOA power spectral density of the ship's roll, pitch, yaw acceleration", gt=0.0, length=3
+        (0.002, 0.002, 1e-4),
+        "WNOA power spectral density of the ship's roll, pitch, yaw acceleration; with the deck-tilt oscillator the two act "
+        "together on roll and pitch (0.02: relative NEES 3.04 against 3.13 on 6 paper logs, the same RMS)",
+        gt=0.0,
+        length=3,
     )
     ship_linear_accel_psd: Vec3 = param(
-        (0.002, 0.002, 0.1),
-        "WNOA power spectral density of the ship's body acceleration (x, y, z); calibrated on paper-scenario logs: horizontal on "
-        "the relative-position NEES (0.02: NEES 1.3), vertical on the RMS (0.3: 5-15% higher)",
+        (1e-4, 1e-4, 0.03),
+        "WNOA power spectral density of the deck point P's body acceleration (x, y, z). Below the pad P follows the ship's "
+        "smooth track, so horizontally it is stiff (at the pad, 0.002 let the pad wander 0.4 m 1-sigma in a 5 s dropout); "
+        "vertical 0.03 on the NEES (0.1: 2.75 against 3.13 on 6 paper logs, the same RMS)",
         gt=0.0,
         length=3,
     )

@@ -16,7 +16,9 @@ built-in one per linearisation); the linear Gauss-Markov step is a built-in
   ``Var(w) = sigma_ss^2 (1 - phi^2)``;
 - :func:`heading_attitude_error`: the autopilot's attitude with the magnetometer
   heading bias, ``R_E_Q_reported = Rz(b_psi) R_E_Q`` (PAPER.md IMU model
-  ``y_i = [psi + b_psi + eps, theta + eps, phi + eps]``).
+  ``y_i = [psi + b_psi + eps, theta + eps, phi + eps]``);
+- :func:`deck_tilt_error`: the deck's roll and pitch as damped oscillators about level,
+  ``omega_dot = -w0^2 tau - 2 zeta w0 omega + eps`` (ship motion, ``shipnav.models.ship``).
 
 The AprilTag factor is the built-in ``BetweenFactorPose3(T_E_Q, T_E_M, T_Q_M)`` with a
 Huber kernel (on the deck point the graph estimates, :func:`shipnav.estimation.graph.model.tag_factor`);
@@ -37,6 +39,8 @@ import numpy as np
 from shipnav.frames import rot_z, skew
 
 __all__ = [
+    "deck_tilt_error",
+    "deck_tilt_factor",
     "gauss_markov_error",
     "gauss_markov_factor",
     "gps_bias_error",
@@ -144,3 +148,46 @@ def heading_attitude_factor(
         return e
 
     return gtsam.CustomFactor(noise, [pose_key, heading_key], error)
+
+
+def deck_tilt_error(
+    T_E_P: gtsam.Pose3, w0: np.ndarray, w1: np.ndarray, omega0: np.ndarray, zeta: np.ndarray, dt: float
+) -> tuple[np.ndarray, list]:
+    """One Euler step of the deck's tilt oscillators about the body x and y axes (2).
+
+    ``e = omega_1 - omega_0 + (omega0^2 tau + 2 zeta omega0 omega_0) dt`` for the body rates
+    ``omega = w[0:2]`` of the twists ``w = [omega, v]`` at two keyframes, and the tilt
+    ``tau = (u_y, -u_x)`` with ``u = R^T z`` (the up direction in the body; ``tau`` is the
+    small rotation from level, ``R ~ Rz(psi) Exp([tau, 0])``). With ``R Exp(d)``,
+    ``du = [u]x d``. Jacobians wrt the pose (2x6), ``w0`` and ``w1`` (2x6 each).
+    """
+    u = T_E_P.rotation().matrix().T @ _E_Z
+    tau = np.array([u[1], -u[0]])
+    du = skew(u)
+    dtau = np.vstack([du[1], -du[0]])
+    k_tau = omega0**2 * dt
+    e = w1[:2] - w0[:2] + k_tau * tau + 2.0 * zeta * omega0 * dt * w0[:2]
+    H_pose = np.zeros((2, 6))
+    H_pose[:, :3] = k_tau[:, None] * dtau
+    H0 = np.zeros((2, 6))
+    H0[:, :2] = np.diag(2.0 * zeta * omega0 * dt - 1.0)
+    H1 = np.zeros((2, 6))
+    H1[:, :2] = np.eye(2)
+    return e, [H_pose, H0, H1]
+
+
+def deck_tilt_factor(
+    pose_key: int, twist0_key: int, twist1_key: int, omega0: np.ndarray, zeta: np.ndarray, dt: float, noise: gtsam.noiseModel.Base
+) -> gtsam.CustomFactor:
+    """Factor of :func:`deck_tilt_error` on ``(pose_key: Pose3 at k, twist0_key, twist1_key: Vector6 at k, k + 1)``."""
+    omega0 = np.asarray(omega0, dtype=float).copy()
+    zeta = np.asarray(zeta, dtype=float).copy()
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        keys = this.keys()
+        e, J = deck_tilt_error(values.atPose3(keys[0]), values.atVector(keys[1]), values.atVector(keys[2]), omega0, zeta, dt)
+        if H is not None:
+            H[0], H[1], H[2] = J
+        return e
+
+    return gtsam.CustomFactor(noise, [pose_key, twist0_key, twist1_key], error)

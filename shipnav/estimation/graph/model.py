@@ -11,7 +11,7 @@ symbol     type                        meaning
 ``x(k)``   Pose3 ``T_E_Q``             quadrotor pose
 ``v(k)``   Vector3 ``v_E_Q``           quadrotor velocity
 ``b(k)``   imuBias.ConstantBias        accelerometer and gyro bias
-``s(k)``   Pose3 ``T_E_P``             pose of a point P fixed to the deck (pad axes; by default the pad)
+``s(k)``   Pose3 ``T_E_P``             pose of a point P fixed to the deck (pad axes; by default 5 m below the pad)
 ``w(k)``   Vector6                     its body twist ``[omega, v_P]`` (WNOA state)
 ``g(k)``   Vector3                     quadrotor GPS bias ``b_P`` (E)
 ``h(k)``   Vector3                     ship GPS bias (E)
@@ -24,14 +24,18 @@ Gauss-Markov GPS biases ``b_{k+1} = phi b_k + w``, GPS ``y_g = P + b_P + eps``
 random-walk ``b_psi`` (the report at each keyframe, or with ``attitude_reports = "all"`` the mean
 of every report since the last one, carried to the keyframe with the gyro), the ship's white-noise-on-acceleration motion prior (constant
 body twist, so it follows an arc) with a no-sideslip prior at the ship's centre of motion
-tying the pad's heading to its course (:func:`ship_twist_information`), and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
+tying the pad's heading to its course (:func:`ship_twist_information`), the deck's roll and pitch as
+damped oscillators about level (:func:`~shipnav.estimation.graph.factors.deck_tilt_error`,
+``[estimator.fgo] deck_tilt_*``: through a tag dropout the graph predicts the pad's sway instead
+of extrapolating it), and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
 ``BetweenFactorPose3(x, s)`` behind a chi-square gate.
 
 The ship variables are the pose and twist of a point P of the deck (:class:`PadLever`,
 ``[estimator.fgo] ship_prior_point_M_m`` from the pad): the pad sits at ``r`` from it, its
 velocity is ``v_P + omega x r``, and the motion prior (WNOA, the twist prior) acts on P.
-With P below the pad, near the roll axis, the pad's sway with the deck's roll and pitch is
-a rotation about P instead of an acceleration of the pad itself. :class:`KeyframeState`, the
+With P below the pad, on the roll axis (the default), the pad's sway with the deck's roll and
+pitch is a rotation about P, which the tilt oscillators predict, while P itself follows the
+ship's smooth track. :class:`KeyframeState`, the
 covariances and everything outside the graph stay in pad terms (``T_E_M``, ``twist_M``),
 exact functions of P's.
 
@@ -57,8 +61,8 @@ import numpy as np
 from gtsam.symbol_shorthand import B, G, H, S, V, W, X, Y
 from scipy.stats import chi2
 
-from shipnav.config import Scenario
-from shipnav.estimation.graph.factors import gauss_markov_factor, gps_bias_factor, heading_attitude_factor
+from shipnav.config import FgoConfig, Scenario
+from shipnav.estimation.graph.factors import deck_tilt_factor, gauss_markov_factor, gps_bias_factor, heading_attitude_factor
 from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, skew, yaw_from_R
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
@@ -149,12 +153,21 @@ class GraphNoise:
             tag_robust_k=fgo.tag_robust_k,
             ship_psd=np.array([*fgo.ship_angular_accel_psd, *fgo.ship_linear_accel_psd]),
             ship_twist_information=ship_twist_information(
-                np.array(scenario.ship.deck.pad_offset_M_m, dtype=float), fgo.ship_sideslip_std_mps, fgo.ship_heave_rate_std_mps
+                np.array(scenario.ship.deck.pad_offset_M_m, dtype=float),
+                fgo.ship_sideslip_std_mps,
+                fgo.ship_heave_rate_std_mps,
+                None if _deck_oscillator_on(fgo) else 0.05,
             ),
         )
 
 
-def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float) -> np.ndarray:
+def _deck_oscillator_on(fgo: FgoConfig) -> bool:
+    return all(p > 0 for p in fgo.deck_tilt_periods_s)
+
+
+def ship_twist_information(
+    lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float, tilt_rate_std_radps: float | None = 0.05
+) -> np.ndarray:
     """Information matrix of the per-keyframe prior on the pad twist ``w = [omega_M, v_M]`` (mean 0).
 
     The ship does not slip sideways at its *centre of motion*, which sits at ``-r`` from the
@@ -166,7 +179,8 @@ def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float, heave
     velocity ``v_z ~ N(0, sigma_heave^2)``: the deck heaves about a mean, so without tags the
     graph does not extrapolate the last heave rate for seconds (a WNOA twist alone would).
     The other terms are weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates
-    about level), yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``. The stds are those of
+    about level; none when the deck-tilt oscillator models them, ``tilt_rate_std_radps=None``),
+    yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``. The stds are those of
     one keyframe at 10 Hz (``TWIST_PRIOR_REFERENCE_S``); :class:`GraphBuilder` scales the
     information with its keyframe interval. (Unscaled at 20 Hz, the prior pulled the heave rate
     to zero within a few keyframes of the tags leaving the view low over the deck, and one of
@@ -174,7 +188,10 @@ def ship_twist_information(lever_M_m: np.ndarray, sideslip_std_mps: float, heave
     """
     r = np.asarray(lever_M_m, dtype=float)
     a = np.array([0.0, -r[2], r[1], 1.0, 0.0, 0.0])
-    weak = np.array([0.05, 0.05, 0.1, np.inf, 100.0, heave_rate_std_mps])
+    # None: no prior on the roll and pitch rates (the deck-tilt oscillator models them). A large finite std, not inf: with
+    # zero information there the 6x6 information matrix is singular, and on a paper log the ship's course drifted 10 deg
+    tilt = 1e3 if tilt_rate_std_radps is None else tilt_rate_std_radps
+    weak = np.array([tilt, tilt, 0.1, np.inf, 100.0, heave_rate_std_mps])
     return np.diag(1.0 / weak**2) + np.outer(a, a) / sideslip_std_mps**2
 
 
@@ -433,6 +450,12 @@ class GraphBuilder:
         # information of its own interval, so the prior holds the twist as firmly per second at any keyframe rate
         per_keyframe = (self.dt_ns / NS) / TWIST_PRIOR_REFERENCE_S
         self.twist_prior = gtsam.noiseModel.Gaussian.Information(per_keyframe * (A.T @ self.noise.ship_twist_information @ A))
+        self.deck_tilt = None  # deck_tilt_factor's (omega0, zeta, dt, noise)
+        if _deck_oscillator_on(self.cfg):
+            dt = self.dt_ns / NS
+            noise = _sigmas(np.sqrt(np.array(self.cfg.deck_tilt_accel_psd) * dt))
+            omega0 = 2.0 * math.pi / np.array(self.cfg.deck_tilt_periods_s, dtype=float)
+            self.deck_tilt = (omega0, np.array(self.cfg.deck_tilt_damping, dtype=float), dt, noise)
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
         self.events: list[EstimatorEvent] = []
         self.update_times_s: list[float] = []
@@ -663,6 +686,8 @@ class GraphBuilder:
             )
         )
         g.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), self.twist_prior))
+        if self.deck_tilt is not None:
+            g.add(deck_tilt_factor(S(k0), W(k0), W(k1), *self.deck_tilt))
         g.add(gauss_markov_factor(G(k0), G(k1), phi_q, _sigmas(n.gps_quad_bias_ss * math.sqrt(1.0 - phi_q**2))))
         g.add(gauss_markov_factor(H(k0), H(k1), phi_s, _sigmas(n.gps_ship_bias_ss * math.sqrt(1.0 - phi_s**2))))
         g.add(gtsam.BetweenFactorDouble(Y(k0), Y(k1), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, n.heading_walk_std * math.sqrt(dt))))

@@ -145,6 +145,22 @@ def make_run(
     return SynthRun([r[2] for r in records], _quad, _ship, quad_vel, hb, duration_s)
 
 
+def synthetic_scenario() -> Scenario:
+    """The default scenario with ``fgo``'s deck model set to the synthetic deck of :func:`_ship`: two undamped
+    sinusoids, 9 s about the pad's x axis and 5 s about its y axis (the paper's deck, [ship.deck], is the other way
+    round and damped; a researcher gives the graph their own ship's periods the same way)."""
+    from shipnav.evaluation.sweep import apply_override
+
+    sc = Scenario()
+    for key, value in (
+        ("estimator.fgo.deck_tilt_periods_s", [9.0, 5.0]),
+        ("estimator.fgo.deck_tilt_damping", [0.02, 0.02]),
+        ("estimator.fgo.deck_tilt_accel_psd", [1e-5, 1e-5]),
+    ):
+        sc = apply_override(sc, key, value)
+    return sc
+
+
 @pytest.fixture
 def scenario() -> Scenario:
-    return Scenario()
+    return synthetic_scenario()

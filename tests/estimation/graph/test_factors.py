@@ -11,6 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shipnav.estimation.graph.factors import (
+    deck_tilt_error,
+    deck_tilt_factor,
     gauss_markov_error,
     gauss_markov_factor,
     gps_bias_error,
@@ -94,6 +96,33 @@ def test_heading_attitude_error_is_zero_at_truth_and_sees_the_bias() -> None:
     assert np.linalg.norm(e0) == pytest.approx(np.radians(20.0), rel=1e-9)
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=SEEDS)
+def test_deck_tilt_jacobians(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pose, w0, w1 = _random_pose(rng, 0.3), rng.normal(0, 0.1, 6), rng.normal(0, 0.1, 6)
+    omega0, zeta, dt = rng.uniform(0.3, 2.0, 2), rng.uniform(0.0, 0.5, 2), 0.05
+    _, (H_pose, H0, H1) = deck_tilt_error(pose, w0, w1, omega0, zeta, dt)
+    np.testing.assert_allclose(H_pose, _numerical_pose_jacobian(lambda p: deck_tilt_error(p, w0, w1, omega0, zeta, dt)[0], pose), atol=1e-6)
+    np.testing.assert_allclose(H0, _numerical_vector_jacobian(lambda x: deck_tilt_error(pose, x, w1, omega0, zeta, dt)[0], w0), atol=1e-6)
+    np.testing.assert_allclose(H1, _numerical_vector_jacobian(lambda x: deck_tilt_error(pose, w0, x, omega0, zeta, dt)[0], w1), atol=1e-6)
+
+
+def test_deck_tilt_error_is_an_oscillator_step_about_level() -> None:
+    """Heading-free tilt: a deck rotated 0.03 rad about its x axis (any heading) at rest is pushed back by w0^2 tau dt."""
+    omega0, zeta, dt = np.array([1.2, 0.7]), np.array([0.3, 0.1]), 0.05
+    w = np.zeros(6)
+    for yaw in (0.0, 1.0, -2.5):
+        pose = gtsam.Pose3(gtsam.Rot3(R_from_euler_zyx(0.0, 0.0, yaw) @ R_from_euler_zyx(0.03, 0.0, 0.0)), np.zeros(3))
+        e, _ = deck_tilt_error(pose, w, w, omega0, zeta, dt)
+        np.testing.assert_allclose(e, [1.2**2 * dt * math.sin(0.03), 0.0], atol=1e-12)
+    level = gtsam.Pose3(gtsam.Rot3(R_from_euler_zyx(0.0, 0.0, 0.4)), np.zeros(3))
+    w0 = np.array([0.02, -0.01, 0.3, 1.0, 2.0, 0.1])
+    w1 = w0.copy()
+    w1[:2] = w0[:2] * (1.0 - 2.0 * zeta * omega0 * dt)  # the damped rate of the next step: no residual
+    np.testing.assert_allclose(deck_tilt_error(level, w0, w1, omega0, zeta, dt)[0], 0.0, atol=1e-15)
+
+
 def test_custom_factors_agree_with_their_error_functions() -> None:
     """The gtsam wrappers return the same error and Jacobians as the pure functions."""
     rng = np.random.default_rng(3)
@@ -103,6 +132,10 @@ def test_custom_factors_agree_with_their_error_functions() -> None:
     values.insert(2, b)
     values.insert(3, 0.2)
     values.insert(4, b + 0.1)
+    w0, w1 = rng.normal(0, 0.1, 6), rng.normal(0, 0.1, 6)
+    values.insert(5, w0)
+    values.insert(6, w1)
+    omega0, zeta = np.array([1.2, 0.7]), np.array([0.3, 0.1])
     sigma = 0.5
     noise3 = gtsam.noiseModel.Isotropic.Sigma(3, sigma)
     R_rep = R_from_euler_zyx(0.0, 0.0, 0.25) @ pose.rotation().matrix()
@@ -110,6 +143,10 @@ def test_custom_factors_agree_with_their_error_functions() -> None:
         (gps_bias_factor(1, 2, z, noise3), gps_bias_error(pose, b, z)),
         (gauss_markov_factor(2, 4, 0.9, noise3), gauss_markov_error(b, b + 0.1, 0.9)),
         (heading_attitude_factor(1, 3, R_rep, noise3), heading_attitude_error(pose, 0.2, R_rep)),
+        (
+            deck_tilt_factor(1, 5, 6, omega0, zeta, 0.05, gtsam.noiseModel.Isotropic.Sigma(2, sigma)),
+            deck_tilt_error(pose, w0, w1, omega0, zeta, 0.05),
+        ),
     ]
     for factor, (e, J) in cases:
         np.testing.assert_allclose(factor.error(values), 0.5 * float(np.sum((e / sigma) ** 2)), rtol=1e-12)

@@ -13,7 +13,7 @@ from shipnav.estimation.graph.model import FixedLagSolver, SmootherError
 from shipnav.frames import relative_position_bfi
 from shipnav.records import ImuSample, TagDetections
 
-from .conftest import make_run
+from .conftest import make_run, synthetic_scenario
 
 
 def _run_online(estimator, run, every_ns: int = 100_000_000):
@@ -41,9 +41,7 @@ def _rms(x):
 
 @pytest.fixture(scope="module")
 def nominal(request):
-    from shipnav.config import Scenario
-
-    sc = Scenario()
+    sc = synthetic_scenario()
     run = make_run(sc, seed=1, duration_s=30.0)
     est = create_estimator("fgo", sc)
     return sc, run, est, _run_online(est, run)
@@ -99,19 +97,10 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
     assert _rms(rows[rows[:, 0] > 20.0, 2]) < 0.1  # back on track after it
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "figure not reached: 0.67 m worst horizontal drift through the 5 s dropout (seed 3; 0.62-0.74 m on seeds"
-        " 3/7/11; ekf 0.25/0.82/1.85 m). Not the GPS: with its noise raised to 5 m in the estimator the drift is 0.79 m."
-        " It is dead reckoning: the relative velocity is 0.1-0.15 m/s off when the tags go (the pad sways with the"
-        " deck's roll 5 m above the axis, which the constant-twist pad model follows late), and the extrapolation"
-        " cannot know the sway either. With the motion prior on a deck point 5 m below the pad: 0.27-0.52 m"
-        " (test_deck_point_below_the_pad_drifts_less_through_a_dropout)"
-    ),
-)
-def test_fgo_dropout_drift(pad_dropout_drift) -> None:
-    assert pad_dropout_drift <= 0.25
+@pytest.mark.parametrize("seed", [3, 11])
+def test_fgo_dropout_drift(seed: int) -> None:
+    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.23, 0.08, 0.22 m)."""
+    assert _dropout_drift(synthetic_scenario(), seed) <= 0.25
 
 
 def _dropout_drift(scenario, seed: int) -> float:
@@ -130,26 +119,21 @@ def _dropout_drift(scenario, seed: int) -> float:
     return worst
 
 
-@pytest.fixture(scope="module")
-def pad_dropout_drift() -> float:
-    """The default graph's dropout drift on seed 3 (the figure, and the baseline of the deck-point test)."""
-    from shipnav.config import Scenario
-
-    return _dropout_drift(Scenario(), 3)
-
-
-def test_deck_point_below_the_pad_drifts_less_through_a_dropout(scenario, pad_dropout_drift) -> None:
-    """The motion prior on a deck point 5 m below the pad turns the pad's sway into a rotation: less dropout drift
-    (measured 0.52 against 0.67 m on seed 3) and the same tracking."""
+def test_the_deck_model_is_what_holds_the_pad_through_a_dropout(scenario) -> None:
+    """The graph before the deck model (motion prior on the pad itself, a mean-0 prior on the roll and pitch rates,
+    softer PSDs, one attitude report per keyframe) drifted 0.67 m through the same dropout (seed 3)."""
     from shipnav.evaluation.sweep import apply_override
 
-    below = apply_override(scenario, "estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, -5.0])
-    below = apply_override(below, "estimator.fgo.ship_angular_accel_psd", [0.0005, 0.0005, 0.0001])
-    under = _dropout_drift(below, 3)
-    assert under < 0.6 and under < pad_dropout_drift - 0.1
-    rows = _run_online(create_estimator("fgo", below), make_run(below, seed=1, duration_s=30.0))
-    late = rows[rows[:, 0] > 20.0]
-    assert _rms(late[:, 2]) < 0.08 and _rms(late[:, 1]) < 1.0
+    old = scenario
+    for key, value in (
+        ("estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, 0.0]),
+        ("estimator.fgo.deck_tilt_periods_s", [0.0, 0.0]),
+        ("estimator.fgo.ship_angular_accel_psd", [0.02, 0.02, 1e-4]),
+        ("estimator.fgo.ship_linear_accel_psd", [0.002, 0.002, 0.1]),
+        ("estimator.fgo.attitude_reports", "keyframe"),
+    ):
+        old = apply_override(old, key, value)
+    assert _dropout_drift(old, 3) > 2.0 * _dropout_drift(scenario, 3)
 
 
 def test_fgo_survives_gps_outage(scenario) -> None:
@@ -214,13 +198,14 @@ def test_fgo_batch_beats_online(scenario, nominal) -> None:
     assert _rms(brows[:, 1]) < 1.0
 
 
-def test_fgo_can_average_every_attitude_report(scenario, monkeypatch) -> None:
-    """``attitude_reports = "all"``: one attitude factor per keyframe from the 5 reports of its 100 Hz interval
-    (std / sqrt(5)), and the graph still tracks."""
+@pytest.mark.parametrize(("reports", "ratio"), [("all", 1.0 / math.sqrt(5.0)), ("keyframe", 1.0)])
+def test_fgo_attitude_reports(scenario, monkeypatch, reports: str, ratio: float) -> None:
+    """One attitude factor per keyframe: from the 5 reports of its 100 Hz interval at std / sqrt(5) (``"all"``), or
+    from the report at the keyframe (``"keyframe"``); the graph tracks either way."""
     from shipnav.estimation.graph import model
     from shipnav.evaluation.sweep import apply_override
 
-    every = apply_override(scenario, "estimator.fgo.attitude_reports", "all")
+    sc = apply_override(scenario, "estimator.fgo.attitude_reports", reports)
     sigmas = []
     wrapped = model.heading_attitude_factor
 
@@ -229,8 +214,8 @@ def test_fgo_can_average_every_attitude_report(scenario, monkeypatch) -> None:
         return wrapped(pose_key, heading_key, R_rep, noise)
 
     monkeypatch.setattr(model, "heading_attitude_factor", recording)
-    rows = _run_online(create_estimator("fgo", every), make_run(every, seed=1, duration_s=30.0))
-    ratio = np.array(sigmas[1:]) / model.GraphNoise.from_scenario(every).attitude_sigmas
-    np.testing.assert_allclose(ratio, 1.0 / math.sqrt(5.0))  # every keyframe after the first (one report at start)
+    rows = _run_online(create_estimator("fgo", sc), make_run(sc, seed=1, duration_s=30.0))
+    measured = np.array(sigmas[1:]) / model.GraphNoise.from_scenario(sc).attitude_sigmas
+    np.testing.assert_allclose(measured, ratio)  # every keyframe after the first (one report at start)
     late = rows[rows[:, 0] > 20.0]
     assert _rms(late[:, 2]) < 0.08 and late[:, 4].all()

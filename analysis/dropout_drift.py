@@ -1,0 +1,121 @@
+"""Relative-position drift of ``fgo`` (and ``ekf``) through tag dropouts cut into recorded logs.
+
+Usage: ``python analysis/dropout_drift.py LOG.mcap [LOG ...] [--window 5] [--every 20] [--set KEY=VALUE ...]``.
+
+For each log it removes every tag detection exposed inside windows of ``--window`` seconds,
+the first 10 s after the first detection and then every ``--every`` seconds up to the last.
+A window is kept only after 3 s of steady tracking, so each dropout starts from a converged
+estimate. It then runs each
+estimator once over the log's measurements with the log's recorded scenario (``--set``
+overrides it) and prints the worst horizontal BFI relative-position error inside each
+window. The error is against the truth in the log, sampled at 10 Hz. It also prints the median
+and worst over all windows and the share of windows within 0.25 m (issue 5's figure). The
+input logs are only read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from shipnav.errors import ShipnavError
+from shipnav.estimation.base import create_estimator
+from shipnav.evaluation.sweep import apply_override, parse_overrides
+from shipnav.frames import relative_position_bfi
+from shipnav.io.mcap_log import LogReader
+from shipnav.io.scenario import parse_scenario
+from shipnav.records import CameraInfo, GpsFix, GpsVelocity, ImuSample, QuadTruth, ShipTruth, TagDetections
+
+NS = 1_000_000_000
+TARGET_M = 0.25
+
+
+def _windows(tag_stamps_ns: list[int], window_s: float, every_s: float, tracked_s: float = 3.0) -> list[tuple[int, int]]:
+    """Dropout windows every ``every_s`` from 10 s after the first tag, each preceded by ``tracked_s`` of steady
+    tracking (no gap between detections over 0.5 s), so that a dropout starts from a converged estimate."""
+    t = np.asarray(tag_stamps_ns)
+    out = []
+    for a in np.arange(t[0] + 10 * NS, t[-1] - window_s * NS, every_s * NS):
+        before = t[(t >= a - tracked_s * NS) & (t < a)]
+        if before.size and before[0] - (a - tracked_s * NS) <= NS // 2 and np.diff(np.append(before, a)).max() <= NS // 2:
+            out.append((int(a), int(a + window_s * NS)))
+    return out
+
+
+def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], truth) -> list[float]:
+    """Worst horizontal relative-position error of ``name`` inside each window."""
+    quads, q_st, ships, s_st = truth
+    est = create_estimator(name, scenario)
+    worst = [0.0] * len(windows)
+    w = 0
+    for r in meas:
+        est.process(r)
+        if not isinstance(r, ImuSample) or r.stamp_ns % (NS // 10) != 0:
+            continue
+        while w < len(windows) and r.stamp_ns >= windows[w][1]:
+            w += 1
+        if w == len(windows):
+            break
+        if r.stamp_ns < windows[w][0] or (e := est.estimate(r.stamp_ns)) is None:
+            continue
+        q = quads[min(np.searchsorted(q_st, r.stamp_ns), len(quads) - 1)]
+        s = ships[min(np.searchsorted(s_st, r.stamp_ns), len(ships) - 1)]
+        err = e.p_Qp_M - relative_position_bfi(q.T_E_Q, s.T_E_M.p)
+        worst[w] = max(worst[w], float(np.hypot(err[0], err[1])))
+    return worst
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("logs", nargs="+")
+    ap.add_argument("--window", type=float, default=5.0, help="dropout length, s")
+    ap.add_argument("--every", type=float, default=20.0, help="spacing of the dropouts, s")
+    ap.add_argument("--estimators", default="fgo,ekf", help="comma-separated estimator names")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (TOML value)")
+    args = ap.parse_args()
+    names = [n for n in args.estimators.split(",") if n]
+    pooled: dict[str, list[float]] = {n: [] for n in names}
+    for path in map(Path, args.logs):
+        with LogReader(path) as reader:
+            records = list(reader.records())
+            if reader.scenario_toml is None:
+                ap.error(f"{path}: no recorded scenario (shipnav/scenario) to run the estimators with")
+            scenario = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
+        try:
+            for key, value in parse_overrides(args.set):
+                scenario = apply_override(scenario, key, value)
+        except ShipnavError as exc:
+            ap.error(str(exc))
+        tags = sorted(r.stamp_ns for r in records if isinstance(r, TagDetections) and r.detections)
+        if not tags:
+            print(f"{path}: no tag detections, skipped")
+            continue
+        windows = _windows(tags, args.window, args.every)
+        meas = [
+            r
+            for r in records
+            if isinstance(r, (ImuSample, GpsFix, GpsVelocity, CameraInfo))
+            or (isinstance(r, TagDetections) and not any(a <= r.stamp_ns < b for a, b in windows))
+        ]
+        quads = [r for r in records if isinstance(r, QuadTruth)]
+        ships = [r for r in records if isinstance(r, ShipTruth)]
+        truth = (quads, np.array([r.stamp_ns for r in quads]), ships, np.array([r.stamp_ns for r in ships]))
+        print(f"{path.name}: {len(windows)} dropouts of {args.window:g} s")
+        for name in names:
+            worst = _drifts(name, scenario, meas, windows, truth)
+            pooled[name] += worst
+            print(f"  {name:4s} worst horizontal error per dropout (m): " + " ".join(f"{x:.2f}" for x in worst))
+    for name, worst in pooled.items():
+        if worst:
+            x = np.array(worst)
+            print(
+                f"{name}: {x.size} dropouts, median {np.median(x):.2f} m, worst {x.max():.2f} m, "
+                f"{np.mean(x <= TARGET_M):.0%} within {TARGET_M} m"
+            )
+
+
+if __name__ == "__main__":
+    main()
