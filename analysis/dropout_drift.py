@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from shipnav.errors import ShipnavError
-from shipnav.estimation.base import create_estimator
+from shipnav.estimation.base import create_estimator, known_estimators
 from shipnav.evaluation.sweep import apply_override, parse_overrides
 from shipnav.frames import relative_position_bfi
 from shipnav.io.mcap_log import LogReader
@@ -77,14 +77,18 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (TOML value)")
     args = ap.parse_args()
     names = [n for n in args.estimators.split(",") if n]
+    online = [n for n in known_estimators() if n != "fgo-batch"]  # fgo-batch needs the whole log before it estimates
+    for name in names:
+        if name not in online:
+            ap.error(f"--estimators: unknown or offline estimator {name!r}; expected some of {', '.join(online)}")
     pooled: dict[str, list[float]] = {n: [] for n in names}
     for path in map(Path, args.logs):
-        with LogReader(path) as reader:
-            records = list(reader.records())
-            if reader.scenario_toml is None:
-                ap.error(f"{path}: no recorded scenario (shipnav/scenario) to run the estimators with")
-            scenario = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
         try:
+            with LogReader(path) as reader:
+                records = list(reader.records())
+                if reader.scenario_toml is None:
+                    ap.error(f"{path}: no recorded scenario (shipnav/scenario) to run the estimators with")
+                scenario = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
             for key, value in parse_overrides(args.set):
                 scenario = apply_override(scenario, key, value)
         except ShipnavError as exc:
