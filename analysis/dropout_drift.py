@@ -9,8 +9,8 @@ estimate. It then runs each
 estimator once over the log's measurements with the log's recorded scenario (``--set``
 overrides it) and prints the worst horizontal BFI relative-position error inside each
 window. The error is against the truth in the log, sampled at 10 Hz. It also prints the median
-and worst over all windows and the share of windows within 0.25 m (issue 5's figure). The
-input logs are only read.
+and worst over all windows and the share of windows within 0.25 m (issue 5's figure);
+``--plot FILE.png`` draws their CDF per estimator. The input logs are only read.
 """
 
 from __future__ import annotations
@@ -68,6 +68,24 @@ def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], tru
     return worst
 
 
+def _plot_cdf(pooled: dict[str, list[float]], window_s: float, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from shipnav.evaluation.plots import save_figure
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, worst in pooled.items():
+        x = np.sort(worst)
+        ax.step(x, np.arange(1, x.size + 1) / x.size, where="post", label=f"{name} ({x.size} dropouts)")
+    ax.axvline(TARGET_M, color="k", ls="--", lw=1, label=f"{TARGET_M} m target")
+    ax.set_xlabel(f"worst horizontal relative error in a {window_s:g} s tag dropout (m)")
+    ax.set_ylabel("fraction of dropouts")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    save_figure(fig, path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("logs", nargs="+")
@@ -75,6 +93,7 @@ def main() -> None:
     ap.add_argument("--every", type=float, default=20.0, help="spacing of the dropouts, s")
     ap.add_argument("--estimators", default="fgo,ekf", help="comma-separated estimator names")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (TOML value)")
+    ap.add_argument("--plot", type=Path, metavar="PNG", help="also write the CDF of the per-dropout drift of each estimator")
     args = ap.parse_args()
     names = [n for n in args.estimators.split(",") if n]
     online = [n for n in known_estimators() if n != "fgo-batch"]  # fgo-batch needs the whole log before it estimates
@@ -112,6 +131,9 @@ def main() -> None:
             worst = _drifts(name, scenario, meas, windows, truth)
             pooled[name] += worst
             print(f"  {name:4s} worst horizontal error per dropout (m): " + " ".join(f"{x:.2f}" for x in worst))
+    if args.plot is not None and any(pooled.values()):
+        _plot_cdf(pooled, args.window, args.plot)
+        print(f"plot: {args.plot}")
     for name, worst in pooled.items():
         if worst:
             x = np.array(worst)
