@@ -16,6 +16,7 @@ and worst over all windows and the share of windows within 0.25 m (issue 5's fig
 from __future__ import annotations
 
 import argparse
+import math
 import tomllib
 from pathlib import Path
 
@@ -46,15 +47,17 @@ def _windows(tag_stamps_ns: list[int], window_s: float, every_s: float, tracked_
 
 
 def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], truth) -> list[float]:
-    """Worst horizontal relative-position error of ``name`` inside each window."""
+    """Worst horizontal relative-position error of ``name`` inside each window (nan: no estimate in it)."""
     quads, q_st, ships, s_st = truth
     est = create_estimator(name, scenario)
-    worst = [0.0] * len(windows)
+    worst = [math.nan] * len(windows)
     w = 0
+    next_ns = windows[0][0] if windows else 0
     for r in meas:
         est.process(r)
-        if not isinstance(r, ImuSample) or r.stamp_ns % (NS // 10) != 0:
+        if not isinstance(r, ImuSample) or r.stamp_ns < next_ns:
             continue
+        next_ns = r.stamp_ns + NS // 10
         while w < len(windows) and r.stamp_ns >= windows[w][1]:
             w += 1
         if w == len(windows):
@@ -64,7 +67,7 @@ def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], tru
         q = quads[min(np.searchsorted(q_st, r.stamp_ns), len(quads) - 1)]
         s = ships[min(np.searchsorted(s_st, r.stamp_ns), len(ships) - 1)]
         err = e.p_Qp_M - relative_position_bfi(q.T_E_Q, s.T_E_M.p)
-        worst[w] = max(worst[w], float(np.hypot(err[0], err[1])))
+        worst[w] = float(np.fmax(worst[w], np.hypot(err[0], err[1])))
     return worst
 
 
@@ -75,7 +78,7 @@ def _plot_cdf(pooled: dict[str, list[float]], window_s: float, path: Path) -> No
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, worst in pooled.items():
-        x = np.sort(worst)
+        x = np.sort(np.array(worst)[np.isfinite(worst)])
         ax.step(x, np.arange(1, x.size + 1) / x.size, where="post", label=f"{name} ({x.size} dropouts)")
     ax.axvline(TARGET_M, color="k", ls="--", lw=1, label=f"{TARGET_M} m target")
     ax.set_xlabel(f"worst horizontal relative error in a {window_s:g} s tag dropout (m)")
@@ -125,6 +128,8 @@ def main() -> None:
         ]
         quads = [r for r in records if isinstance(r, QuadTruth)]
         ships = [r for r in records if isinstance(r, ShipTruth)]
+        if not quads or not ships:
+            ap.error(f"{path}: no truth topics (quadrotor and ship) to measure the drift against")
         truth = (quads, np.array([r.stamp_ns for r in quads]), ships, np.array([r.stamp_ns for r in ships]))
         print(f"{path.name}: {len(windows)} dropouts of {args.window:g} s")
         for name in names:
@@ -135,8 +140,9 @@ def main() -> None:
         _plot_cdf(pooled, args.window, args.plot)
         print(f"plot: {args.plot}")
     for name, worst in pooled.items():
-        if worst:
-            x = np.array(worst)
+        x = np.array(worst)
+        x = x[np.isfinite(x)]
+        if x.size:
             print(
                 f"{name}: {x.size} dropouts, median {np.median(x):.2f} m, worst {x.max():.2f} m, "
                 f"{np.mean(x <= TARGET_M):.0%} within {TARGET_M} m"
