@@ -156,7 +156,7 @@ class GraphNoise:
                 np.array(scenario.ship.deck.pad_offset_M_m, dtype=float),
                 fgo.ship_sideslip_std_mps,
                 fgo.ship_heave_rate_std_mps,
-                None if _deck_oscillator_on(fgo) else 0.05,
+                tilt_rate_prior=not _deck_oscillator_on(fgo),
             ),
         )
 
@@ -166,7 +166,7 @@ def _deck_oscillator_on(fgo: FgoConfig) -> bool:
 
 
 def ship_twist_information(
-    lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float, tilt_rate_std_radps: float | None = 0.05
+    lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float, *, tilt_rate_prior: bool = True
 ) -> np.ndarray:
     """Information matrix of the per-keyframe prior on the pad twist ``w = [omega_M, v_M]`` (mean 0).
 
@@ -179,7 +179,7 @@ def ship_twist_information(
     velocity ``v_z ~ N(0, sigma_heave^2)``: the deck heaves about a mean, so without tags the
     graph does not extrapolate the last heave rate for seconds (a WNOA twist alone would).
     The other terms are weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates
-    about level; none when the deck-tilt oscillator models them, ``tilt_rate_std_radps=None``),
+    about level; none, ``tilt_rate_prior=False``, when the deck-tilt oscillator models them),
     yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``. The stds are those of
     one keyframe at 10 Hz (``TWIST_PRIOR_REFERENCE_S``); :class:`GraphBuilder` scales the
     information with its keyframe interval. (Unscaled at 20 Hz, the prior pulled the heave rate
@@ -188,9 +188,9 @@ def ship_twist_information(
     """
     r = np.asarray(lever_M_m, dtype=float)
     a = np.array([0.0, -r[2], r[1], 1.0, 0.0, 0.0])
-    # None: no prior on the roll and pitch rates (the deck-tilt oscillator models them). A large finite std, not inf: with
-    # zero information there the 6x6 information matrix is singular, and on a paper log the ship's course drifted 10 deg
-    tilt = 1e3 if tilt_rate_std_radps is None else tilt_rate_std_radps
+    # no prior on the roll and pitch rates is a large finite std, not inf: with zero information there the 6x6
+    # information matrix is singular, and on a paper log the ship's course drifted 10 deg
+    tilt = 0.05 if tilt_rate_prior else 1e3
     weak = np.array([tilt, tilt, 0.1, np.inf, 100.0, heave_rate_std_mps])
     return np.diag(1.0 / weak**2) + np.outer(a, a) / sideslip_std_mps**2
 
@@ -545,17 +545,16 @@ class GraphBuilder:
             t_prev = t_kf
             if imu.stamp_ns == t_kf:
                 self._add_attitude_report(imu)
-            self._new_keyframe(imu)
+            self._new_keyframe()
         self._integrate(imu, t_prev, imu.stamp_ns)
         if imu.stamp_ns > self.kf_stamp(self.k_latest):
             self._add_attitude_report(imu)
         self.last_imu = imu
 
     def _add_attitude_report(self, imu: ImuSample) -> None:
-        """``attitude_reports = "all"``: keep the reported attitude of a sample in the open keyframe interval, carried
-        back to the interval's first keyframe with the gyro (``R_rep dR^T``)."""
-        if self.cfg.attitude_reports == "all":
-            self.attitude_reports.append(np.asarray(imu.R_E_Q_reported, dtype=float) @ self.pim.deltaRij().matrix().T)  # type: ignore[union-attr]
+        """Keep the reported attitude of a sample in the open keyframe interval, carried back to the interval's first
+        keyframe with the gyro (``R_rep dR^T``); :meth:`_new_keyframe` uses all of them or the last."""
+        self.attitude_reports.append(np.asarray(imu.R_E_Q_reported, dtype=float) @ self.pim.deltaRij().matrix().T)  # type: ignore[union-attr]
 
     def _integrate(self, imu: ImuSample, t0_ns: int, t1_ns: int) -> None:
         dt = (t1_ns - t0_ns) / NS
@@ -655,7 +654,7 @@ class GraphBuilder:
         self._solve(stamp_ns)
 
     # ------------------------------------------------------------------ keyframes
-    def _new_keyframe(self, imu: ImuSample) -> None:
+    def _new_keyframe(self) -> None:
         assert self.latest is not None and self.pim is not None
         k0, k1 = self.k_latest, self.k_latest + 1
         t1_ns = self.kf_stamp(k1)
@@ -696,12 +695,9 @@ class GraphBuilder:
             self.pending.stamps_s[key] = self.t_s(t1_ns)
         self.k_latest = k1
         self.latest = guess
-        if self.cfg.attitude_reports == "all":
-            dR = self.pim.deltaRij().matrix()
-            reports = [R @ dR for R in self.attitude_reports]
-        else:
-            reports = [np.asarray(imu.R_E_Q_reported, dtype=float)]
-        self._add_keyframe_measurements(k1, reports)
+        reports = self.attitude_reports if self.cfg.attitude_reports == "all" else self.attitude_reports[-1:]
+        dR = self.pim.deltaRij().matrix()
+        self._add_keyframe_measurements(k1, [R @ dR for R in reports])
         self.pim = gtsam.PreintegratedImuMeasurements(n.imu_params, prev.imu_bias)
         self.attitude_reports = []
         self.pim_start_ns = t1_ns
