@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import gtsam
@@ -98,13 +99,15 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 
 
 @pytest.mark.parametrize("seed", [3, 11])
-def test_fgo_dropout_drift(seed: int) -> None:
+def test_fgo_dropout_drift(scenario, seed: int) -> None:
     """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.23, 0.08, 0.22 m)."""
-    assert _dropout_drift(synthetic_scenario(), seed) <= 0.25
+    assert _dropout_drift(scenario, seed) <= 0.25
 
 
+@functools.cache
 def _dropout_drift(scenario, seed: int) -> float:
-    """Worst horizontal relative-position error through a 5 s tag dropout (14-19 s)."""
+    """Worst horizontal relative-position error through a 5 s tag dropout (14-19 s); cached, the runs are deterministic
+    (seed 3 of the default graph is both a figure and the baseline of the old-model comparison)."""
     run = make_run(scenario, seed=seed, duration_s=20.0, tag_dropouts_s=((14.0, 19.0),))
     est = create_estimator("fgo", scenario)
     worst = 0.0
