@@ -2,8 +2,9 @@
 
 Usage: ``python analysis/bench_fgo.py [LOG.mcap] [--seed N] [--set KEY=VALUE ...] [--no-batch]``.
 Without LOG it flies the paper scenario once in closed loop with ``ekf`` (seed N) and uses
-that log. It then re-runs ``fgo`` and ``fgo-batch`` over the log's measurements (with the
-paper scenario, optionally overridden by ``--set estimator.fgo.lag_s=2.0`` etc.) and prints:
+that log. It then re-runs ``fgo`` and ``fgo-batch`` over the log's measurements, with the log's
+recorded scenario or ``--scenario``, optionally overridden by ``--set estimator.fgo.lag_s=2.0`` etc.,
+and prints:
 
 - ``fgo`` smoother update times (median, p95) and its real-time factor over the log;
 - ``fgo-batch`` wall time (causal pass + global solve) and the log duration;
@@ -20,7 +21,6 @@ import argparse
 import math
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -28,10 +28,11 @@ import numpy as np
 from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator
 from shipnav.evaluation.metrics import effective_sample_size, nees, nees_band
+from shipnav.evaluation.offline import scenario_of
 from shipnav.evaluation.sweep import apply_override, parse_overrides
 from shipnav.frames import relative_position_bfi
 from shipnav.io.mcap_log import LogReader, LogWriter
-from shipnav.io.scenario import load_scenario, parse_scenario
+from shipnav.io.scenario import load_scenario
 from shipnav.records import ImuSample, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth
 
 
@@ -66,8 +67,8 @@ def main() -> None:
         path = Path(args.log)
     with LogReader(path) as reader:
         records = list(reader.records())
-        if args.log is not None and args.scenario is None and reader.scenario_toml is not None:
-            sc = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
+        if args.log is not None:
+            sc = scenario_of(reader, args.scenario)
     sc_fgo = sc
     try:
         for key, value in parse_overrides(args.set):

@@ -17,18 +17,18 @@ from __future__ import annotations
 
 import argparse
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator, known_estimators
+from shipnav.evaluation.offline import scenario_of
+from shipnav.evaluation.series import RunSeries, load_series
 from shipnav.evaluation.sweep import apply_override, parse_overrides
-from shipnav.frames import relative_position_bfi
+from shipnav.frames import Transform, relative_position_bfi
 from shipnav.io.mcap_log import LogReader
-from shipnav.io.scenario import parse_scenario
-from shipnav.records import CameraInfo, GpsFix, GpsVelocity, ImuSample, QuadTruth, ShipTruth, TagDetections
+from shipnav.records import CameraInfo, GpsFix, GpsVelocity, ImuSample, TagDetections
 
 NS = 1_000_000_000
 TARGET_M = 0.25
@@ -46,9 +46,8 @@ def _windows(tag_stamps_ns: list[int], window_s: float, every_s: float, tracked_
     return out
 
 
-def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], truth) -> list[float]:
+def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], truth: RunSeries) -> list[float]:
     """Worst horizontal relative-position error of ``name`` inside each window (nan: no estimate in it)."""
-    quads, q_st, ships, s_st = truth
     est = create_estimator(name, scenario)
     worst = [math.nan] * len(windows)
     w = 0
@@ -64,9 +63,9 @@ def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], tru
             break
         if r.stamp_ns < windows[w][0] or (e := est.estimate(r.stamp_ns)) is None:
             continue
-        q = quads[min(np.searchsorted(q_st, r.stamp_ns), len(quads) - 1)]
-        s = ships[min(np.searchsorted(s_st, r.stamp_ns), len(ships) - 1)]
-        err = e.p_Qp_M - relative_position_bfi(q.T_E_Q, s.T_E_M.p)
+        t = np.array([r.stamp_ns / NS])
+        T_E_Q = Transform(truth.quad.R_at(t)[0], truth.quad.p_at(t)[0])  # type: ignore[union-attr]
+        err = e.p_Qp_M - relative_position_bfi(T_E_Q, truth.ship.p_at(t)[0])  # type: ignore[union-attr]
         worst[w] = float(np.fmax(worst[w], np.hypot(err[0], err[1])))
     return worst
 
@@ -110,12 +109,15 @@ def main() -> None:
                 records = list(reader.records())
                 if reader.scenario_toml is None:
                     ap.error(f"{path}: no recorded scenario (shipnav/scenario) to run the estimators with")
-                scenario = parse_scenario(tomllib.loads(reader.scenario_toml), source=f"{path}: shipnav/scenario")
+                scenario = scenario_of(reader)
+            truth = load_series(path)
             for key, value in parse_overrides(args.set):
                 scenario = apply_override(scenario, key, value)
         except ShipnavError as exc:
             ap.error(str(exc))
-        tags = sorted(r.stamp_ns for r in records if isinstance(r, TagDetections) and r.detections)
+        if not truth.has_truth:
+            ap.error(f"{path}: no truth topics (quadrotor and ship) to measure the drift against")
+        tags = sorted(round(t * NS) for t in truth.tag_t_s)
         if not tags:
             print(f"{path}: no tag detections, skipped")
             continue
@@ -126,11 +128,6 @@ def main() -> None:
             if isinstance(r, (ImuSample, GpsFix, GpsVelocity, CameraInfo))
             or (isinstance(r, TagDetections) and not any(a <= r.stamp_ns < b for a, b in windows))
         ]
-        quads = [r for r in records if isinstance(r, QuadTruth)]
-        ships = [r for r in records if isinstance(r, ShipTruth)]
-        if not quads or not ships:
-            ap.error(f"{path}: no truth topics (quadrotor and ship) to measure the drift against")
-        truth = (quads, np.array([r.stamp_ns for r in quads]), ships, np.array([r.stamp_ns for r in ships]))
         print(f"{path.name}: {len(windows)} dropouts of {args.window:g} s")
         for name in names:
             worst = _drifts(name, scenario, meas, windows, truth)

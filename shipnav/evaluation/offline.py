@@ -37,7 +37,7 @@ from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsVelocity, ImuSample, NavEstimate, TagDetections
 from shipnav.vision.pipeline import Redetector
 
-__all__ = ["OfflineResult", "load_topic_map", "run_estimator_over_log"]
+__all__ = ["OfflineResult", "load_topic_map", "run_estimator_over_log", "scenario_of"]
 
 _MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, TagDetections, CameraInfo)
 _MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info")
@@ -77,7 +77,8 @@ def load_topic_map(path: str | os.PathLike[str]) -> dict[str, str]:
     return dict(data)
 
 
-def _scenario_of(reader: LogReader, scenario: Scenario | str | os.PathLike[str] | None) -> Scenario:
+def scenario_of(reader: LogReader, scenario: Scenario | str | os.PathLike[str] | None = None) -> Scenario:
+    """``scenario`` (a Scenario, a name or a path), else the one recorded in the log, else the defaults."""
     if isinstance(scenario, Scenario):
         return scenario
     if scenario is not None:
@@ -123,7 +124,7 @@ def run_estimator_over_log(
     t_wall = time.perf_counter()
     warnings: list[str] = []
     with LogReader(log_path) as reader:
-        sc = _scenario_of(reader, scenario)
+        sc = scenario_of(reader, scenario)
         for key, value in overrides:
             sc = apply_override(sc, key, value)
         roles = {**ROLE_TOPICS, **(topic_map or {})}
