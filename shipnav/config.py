@@ -449,8 +449,9 @@ class FgoConfig(Section):
         "which of the autopilot's attitude reports enter the graph: the one at each keyframe, or all of them, carried to their "
         "keyframe with the gyro and averaged (std / sqrt(n): right for the simulator's white report noise, overconfident for "
         "a real autopilot's filtered, correlated attitude: use 'keyframe' there). With the graph before the deck model, 'all' "
-        "gave a 2-12% lower stage-C RMS on each of 7 paper logs and the same heading-bias error; with the deck model it halves "
-        "the quadrotor's share of the dropout drift (its tilt error leaks gravity into the dead reckoning)",
+        "gave a 2-12% lower stage-C RMS on each of 7 paper logs and the same heading-bias error. With the deck model, 5 s "
+        "dropouts in 20 paper logs: median drift 0.17 against 0.20 m, 73% against 67% within 0.25 m (the quadrotor's tilt "
+        "error leaks gravity into its dead reckoning; synthetic seeds 3/7/11: 0.23/0.08/0.22 against 0.39/0.07/0.13 m)",
         choices=("keyframe", "all"),
     )
     tag_robust_k: float = param(
