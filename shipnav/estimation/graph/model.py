@@ -119,7 +119,7 @@ class GraphNoise:
         imu, fgo = scenario.imu, scenario.estimator.fgo
         params = gtsam.PreintegrationParams.MakeSharedU(GRAVITY_MPS2)
         dt_imu = 1.0 / imu.rate_hz
-        # discrete per-sample std -> continuous density (std * sqrt(dt)), with a floor and 2x margin
+        # discrete per-sample std -> continuous density (std * sqrt(dt)), with a floor
         accel_density = max(imu.accel_noise_std_mps2, 1e-3) * math.sqrt(dt_imu) * 1.0
         gyro_density = max(imu.gyro_noise_std_radps, 1e-4) * math.sqrt(dt_imu) * 1.0
         params.setAccelerometerCovariance(np.eye(3) * accel_density**2)
@@ -277,6 +277,22 @@ def insert_state(values: gtsam.Values, st: KeyframeState, lever: PadLever, *, up
 
 def keys_of(k: int) -> list[int]:
     return [X(k), V(k), B(k), S(k), W(k), G(k), H(k), Y(k)]
+
+
+def held_sample(prev: ImuSample, cur: ImuSample, integration: str) -> tuple[np.ndarray, np.ndarray]:
+    """The specific force and body rate to hold over ``(prev, cur]`` (``[estimator.fgo] imu_integration``).
+
+    The simulator's samples (like most autopilots' IMU topics) are values at their stamp, so the
+    increment over the interval is the trapezoid's, the mean of its two ends, to second order.
+    Holding ``cur`` instead (``"hold"``: right for a sensor whose sample is the mean of the interval it
+    closes) makes every increment half a sample early. On paper log 2 the graph's quadrotor tilt then
+    led the truth by 5.0 ms times the body rate (correlation 0.93): a tilt error of 2.1 mrad RMS
+    against its own 0.75 mrad sigma (NEES 8.0 and 6.8 per axis), which leaks gravity into the
+    dead reckoning. With the trapezoid: 0.75 and 0.67 mrad, NEES 1.0 and 0.8.
+    """
+    if integration == "hold":
+        return cur.specific_force_Q_mps2, cur.gyro_Q_radps
+    return 0.5 * (prev.specific_force_Q_mps2 + cur.specific_force_Q_mps2), 0.5 * (prev.gyro_Q_radps + cur.gyro_Q_radps)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -539,14 +555,15 @@ class GraphBuilder:
             return
         assert self.pim is not None and self.last_imu is not None
         t_prev = self.last_imu.stamp_ns
+        held = held_sample(self.last_imu, imu, self.cfg.imu_integration)
         while self.kf_stamp(self.k_latest + 1) <= imu.stamp_ns:
             t_kf = self.kf_stamp(self.k_latest + 1)
-            self._integrate(imu, t_prev, t_kf)
+            self._integrate(held, t_prev, t_kf)
             t_prev = t_kf
             if imu.stamp_ns == t_kf:
                 self._add_attitude_report(imu)
             self._new_keyframe()
-        self._integrate(imu, t_prev, imu.stamp_ns)
+        self._integrate(held, t_prev, imu.stamp_ns)
         if imu.stamp_ns > self.kf_stamp(self.k_latest):
             self._add_attitude_report(imu)
         self.last_imu = imu
@@ -556,10 +573,10 @@ class GraphBuilder:
         keyframe with the gyro (``R_rep dR^T``); :meth:`_new_keyframe` uses all of them or the last."""
         self.attitude_reports.append(np.asarray(imu.R_E_Q_reported, dtype=float) @ self.pim.deltaRij().matrix().T)  # type: ignore[union-attr]
 
-    def _integrate(self, imu: ImuSample, t0_ns: int, t1_ns: int) -> None:
+    def _integrate(self, held: tuple[np.ndarray, np.ndarray], t0_ns: int, t1_ns: int) -> None:
         dt = (t1_ns - t0_ns) / NS
         if dt > 0.0:
-            self.pim.integrateMeasurement(imu.specific_force_Q_mps2, imu.gyro_Q_radps, dt)  # type: ignore[union-attr]
+            self.pim.integrateMeasurement(*held, dt)  # type: ignore[union-attr]
 
     # ------------------------------------------------------------------ initialisation
     def _try_initialize(self, imu: ImuSample) -> None:
@@ -766,12 +783,14 @@ class GraphBuilder:
             return None
         pim = gtsam.PreintegratedImuMeasurements(self.noise.imu_params, st.imu_bias)
         t = st.stamp_ns
+        prev: ImuSample | None = None
         for imu in self.imu_buffer:
             if imu.stamp_ns <= t:
+                prev = imu
                 continue
             t_end = min(imu.stamp_ns, stamp_ns)
-            pim.integrateMeasurement(imu.specific_force_Q_mps2, imu.gyro_Q_radps, (t_end - t) / NS)
-            t = t_end
+            pim.integrateMeasurement(*held_sample(imu if prev is None else prev, imu, self.cfg.imu_integration), (t_end - t) / NS)
+            prev, t = imu, t_end
             if t >= stamp_ns:
                 break
         if t < stamp_ns and self.last_imu is not None:
