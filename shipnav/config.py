@@ -516,10 +516,12 @@ class FgoConfig(Section):
         length=3,
     )
     ship_linear_accel_psd: Vec3 = param(
-        (1e-4, 1e-4, 0.03),
+        (1e-5, 1e-5, 0.03),
         "WNOA power spectral density of the deck point P's body acceleration (x, y, z). Below the pad P follows the ship's "
-        "smooth track, so horizontally it is stiff (at the pad, 0.002 let the pad wander 0.4 m 1-sigma in a 5 s dropout); "
-        "vertical 0.03 on the NEES (0.1: 2.75 against 3.13 on 6 paper logs, the same RMS)",
+        "smooth track, so horizontally it is stiff (at the pad, 0.002 let the pad wander 0.4 m 1-sigma in a 5 s dropout; "
+        "1e-5 against 1e-4: the course, so the heading bias, is averaged longer, 0.97 against 1.05 deg on paper log 2, and "
+        "83% against 81% of 48 dropouts within 0.25 m; a ship that changes speed needs more); "
+        "vertical 0.03 on the NEES (0.1: 2.75 against 3.13 on 6 paper logs, the same RMS; 0.01 raised the RMS 20%)",
         gt=0.0,
         length=3,
     )
