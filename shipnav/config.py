@@ -103,7 +103,7 @@ class Section:
             value = getattr(self, f.name)
             if meta["choices"] is not None and value not in meta["choices"]:
                 raise ConfigError(f"{f.name} must be one of {', '.join(meta['choices'])}; got {value!r}")
-            if meta["length"] is not None:
+            if meta["length"] is not None and value is not None:
                 if len(value) != meta["length"]:
                     raise ConfigError(f"{f.name} must have {meta['length']} elements; got {list(value)!r}")
                 values = value
@@ -483,11 +483,12 @@ class FgoConfig(Section):
         "prior on the pad's vertical (deck-normal) velocity, per keyframe at 10 Hz (scaled likewise): the deck heaves about a mean",
         gt=0.0,
     )
-    ship_prior_point_M_m: Vec3 = param(
-        (0.0, 0.0, -5.0),
-        "the point of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
-        "(0, 0, -5), 5 m below the pad on the roll axis, makes the pad's sway with the deck's roll and pitch a rotation about "
-        "it (the deck-tilt oscillator predicts it) and leaves P itself on the ship's smooth track (stiff horizontal PSD); "
+    ship_prior_point_M_m: Vec3 | None = param(
+        None,
+        "the point P of the deck (from the pad, pad axes) whose pose and twist the graph estimates under the motion prior. "
+        "Unset, it is the point of the ship's roll axis below the pad, (-x, 0, -z) for [ship.deck] pad_offset_M_m = "
+        "(x, y, z) (paper: (0, 0, -5)): the pad's sway with the deck's roll and pitch is then a rotation about P (the "
+        "deck-tilt oscillator predicts it) and P itself follows the ship's smooth track (stiff horizontal PSD); "
         "(0, 0, 0) is the pad, as before the deck model",
         length=3,
     )

@@ -165,6 +165,16 @@ def _deck_oscillator_on(fgo: FgoConfig) -> bool:
     return all(p > 0 for p in fgo.deck_tilt_periods_s)
 
 
+def deck_point_M_m(scenario: Scenario) -> np.ndarray:
+    """The deck point P of the motion prior, from the pad in pad axes: ``[estimator.fgo] ship_prior_point_M_m``, or
+    unset the point of the roll axis below the pad, ``(-x, 0, -z)`` for ``[ship.deck] pad_offset_M_m = (x, y, z)``."""
+    point = scenario.estimator.fgo.ship_prior_point_M_m
+    if point is not None:
+        return np.array(point, dtype=float)
+    x, _, z = scenario.ship.deck.pad_offset_M_m
+    return np.array([-x, 0.0, -z], dtype=float)
+
+
 def ship_twist_information(
     lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float, *, tilt_rate_prior: bool = True
 ) -> np.ndarray:
@@ -456,7 +466,7 @@ class GraphBuilder:
         self.all_values = gtsam.Values()
         self.history: dict[int, KeyframeState] = {}
         self.gate_d2 = float(chi2.ppf(self.cfg.gate_probability, 6))
-        self.lever = PadLever(-np.array(self.cfg.ship_prior_point_M_m, dtype=float))  # r: the pad as seen from P
+        self.lever = PadLever(-deck_point_M_m(scenario))  # r: the pad as seen from P
         A, A_inv = self.lever.A, self.lever.A_inv
         self.tag_noise = gtsam.noiseModel.Robust.Create(  # one model shared by every tag factor (tag_factor)
             gtsam.noiseModel.mEstimator.Huber.Create(self.noise.tag_robust_k),
