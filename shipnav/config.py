@@ -480,7 +480,8 @@ class FgoConfig(Section):
     )
     ship_heave_rate_std_mps: float = param(
         1.0,
-        "prior on the pad's vertical (deck-normal) velocity, per keyframe at 10 Hz (scaled likewise): the deck heaves about a mean",
+        "prior on the pad's vertical (deck-normal) velocity, per keyframe at 10 Hz (scaled likewise): the deck heaves about a "
+        "mean. Used only with the heave oscillator off (deck_heave_period_s = 0)",
         gt=0.0,
     )
     ship_prior_point_M_m: Vec3 | None = param(
@@ -500,6 +501,20 @@ class FgoConfig(Section):
         "turns it off and puts a mean-0 prior on the roll and pitch rates instead (the model before)",
         ge=0.0,
         length=2,
+    )
+    deck_heave_period_s: float = param(
+        6.0,
+        "natural period of a damped-oscillator prior on the deck point's heave (deck-normal) velocity "
+        "(factors.heave_oscillator_factor; [ship.deck] heave_period_s). Against the mean-0 heave-rate prior it replaces, "
+        "over 20 paper logs: stage-C vertical RMS 0.023 against 0.025 m, NEES 2.63 against 2.57. 0 turns it off and "
+        "brings back that prior (ship_heave_rate_std_mps)",
+        ge=0.0,
+    )
+    deck_heave_damping: float = param(0.3, "damping ratio of that oscillator ([ship.deck] damping_ratio of heave)", ge=0.0)
+    deck_heave_rate_psd: float = param(
+        0.15,
+        "power spectral density of its forcing, (m/s)^2/s^3: a stationary heave-rate std s needs 4 zeta w0^3 s^2 (paper pad: 0.33 m/s RMS)",
+        gt=0.0,
     )
     deck_tilt_damping: Vec2 = param((0.3, 0.1), "damping ratios of those oscillators (x, y), [ship.deck] damping_ratio", ge=0.0, length=2)
     deck_tilt_accel_psd: Vec2 = param(

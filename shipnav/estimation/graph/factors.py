@@ -191,3 +191,25 @@ def deck_tilt_factor(
         return e
 
     return gtsam.CustomFactor(noise, [pose_key, twist0_key, twist1_key], error)
+
+
+def heave_oscillator_factor(
+    key0: int, key1: int, key2: int, omega0: float, zeta: float, dt: float, noise: gtsam.noiseModel.Base
+) -> gtsam.LinearContainerFactor:
+    """The deck point's heave (deck-normal) velocity ``v = w[5]`` as a damped oscillator, on three consecutive twists.
+
+    An oscillating heave ``z`` has an oscillating rate: ``v'' = -omega0^2 v - 2 zeta omega0 v' + eps``. With
+    ``v' ~ (v_1 - v_0) / dt``, one Euler step is ``e = v_2 - 2 v_1 + v_0 + omega0^2 dt^2 v_1 + 2 zeta omega0 dt
+    (v_1 - v_0)``, with std ``sqrt(q dt) dt`` for a forcing PSD ``q``. Linear in the twists: a built-in factor.
+    """
+    zero = np.zeros(6)
+    rows = []
+    for c in (1.0 - 2.0 * zeta * omega0 * dt, -2.0 + (omega0 * dt) ** 2 + 2.0 * zeta * omega0 * dt, 1.0):
+        row = np.zeros((1, 6))
+        row[0, 5] = c
+        rows.append(row)
+    linear = gtsam.JacobianFactor(key0, rows[0], key1, rows[1], key2, rows[2], np.zeros(1), noise)
+    at = gtsam.Values()
+    for key in (key0, key1, key2):
+        at.insert(key, zero)
+    return gtsam.LinearContainerFactor(linear, at)

@@ -27,8 +27,10 @@ body twist, so it follows an arc) with a no-sideslip prior at the ship's centre 
 tying the pad's heading to its course (:func:`ship_twist_information`), the deck's roll and pitch as
 damped oscillators about level (:func:`~shipnav.estimation.graph.factors.deck_tilt_error`,
 ``[estimator.fgo] deck_tilt_*``: through a tag dropout the graph predicts the pad's sway instead
-of extrapolating it), and AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust
-``BetweenFactorPose3(x, s)`` behind a chi-square gate.
+of extrapolating it), the deck point's heave rate as one too
+(:func:`~shipnav.estimation.graph.factors.heave_oscillator_factor`, ``deck_heave_*``), and
+AprilTag relative poses ``T_Q_M = T_Q_C T_C_M`` as Huber-robust ``BetweenFactorPose3(x, s)``
+behind a chi-square gate.
 
 The ship variables are the pose and twist of a point P of the deck (:class:`PadLever`,
 ``[estimator.fgo] ship_prior_point_M_m`` from the pad): the pad sits at ``r`` from it, its
@@ -62,7 +64,13 @@ from gtsam.symbol_shorthand import B, G, H, S, V, W, X, Y
 from scipy.stats import chi2
 
 from shipnav.config import FgoConfig, Scenario
-from shipnav.estimation.graph.factors import deck_tilt_factor, gauss_markov_factor, gps_bias_factor, heading_attitude_factor
+from shipnav.estimation.graph.factors import (
+    deck_tilt_factor,
+    gauss_markov_factor,
+    gps_bias_factor,
+    heading_attitude_factor,
+    heave_oscillator_factor,
+)
 from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, skew, yaw_from_R
 from shipnav.models.camera import Camera
 from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
@@ -157,6 +165,7 @@ class GraphNoise:
                 fgo.ship_sideslip_std_mps,
                 fgo.ship_heave_rate_std_mps,
                 tilt_rate_prior=not _deck_oscillator_on(fgo),
+                heave_rate_prior=fgo.deck_heave_period_s == 0,
             ),
         )
 
@@ -176,7 +185,12 @@ def deck_point_M_m(scenario: Scenario) -> np.ndarray:
 
 
 def ship_twist_information(
-    lever_M_m: np.ndarray, sideslip_std_mps: float, heave_rate_std_mps: float, *, tilt_rate_prior: bool = True
+    lever_M_m: np.ndarray,
+    sideslip_std_mps: float,
+    heave_rate_std_mps: float,
+    *,
+    tilt_rate_prior: bool = True,
+    heave_rate_prior: bool = True,
 ) -> np.ndarray:
     """Information matrix of the per-keyframe prior on the pad twist ``w = [omega_M, v_M]`` (mean 0).
 
@@ -188,6 +202,7 @@ def ship_twist_information(
     heading error, which the tags then pass on to the heading bias.) The pad's vertical
     velocity ``v_z ~ N(0, sigma_heave^2)``: the deck heaves about a mean, so without tags the
     graph does not extrapolate the last heave rate for seconds (a WNOA twist alone would).
+    (None, ``heave_rate_prior=False``, when the heave oscillator models it.)
     The other terms are weak: deck roll/pitch rates ``N(0, 0.05^2)`` (the deck oscillates
     about level; none, ``tilt_rate_prior=False``, when the deck-tilt oscillator models them),
     yaw rate ``N(0, 0.1^2)``, forward speed ``N(0, 100^2)``. The stds are those of
@@ -201,7 +216,7 @@ def ship_twist_information(
     # no prior on the roll and pitch rates is a large finite std, not inf: with zero information there the 6x6
     # information matrix is singular, and on a paper log the ship's course drifted 10 deg
     tilt = 0.05 if tilt_rate_prior else 1e3
-    weak = np.array([tilt, tilt, 0.1, np.inf, 100.0, heave_rate_std_mps])
+    weak = np.array([tilt, tilt, 0.1, np.inf, 100.0, heave_rate_std_mps if heave_rate_prior else 1e3])
     return np.diag(1.0 / weak**2) + np.outer(a, a) / sideslip_std_mps**2
 
 
@@ -482,6 +497,12 @@ class GraphBuilder:
             noise = _sigmas(np.sqrt(np.array(self.cfg.deck_tilt_accel_psd) * dt))
             omega0 = 2.0 * math.pi / np.array(self.cfg.deck_tilt_periods_s, dtype=float)
             self.deck_tilt = (omega0, np.array(self.cfg.deck_tilt_damping, dtype=float), dt, noise)
+        self.heave = None  # heave_oscillator_factor's (omega0, zeta, dt, noise)
+        if self.cfg.deck_heave_period_s > 0:
+            dt = self.dt_ns / NS
+            sigma = math.sqrt(self.cfg.deck_heave_rate_psd * dt) * dt
+            self.heave = (2.0 * math.pi / self.cfg.deck_heave_period_s, self.cfg.deck_heave_damping, dt, _sigmas([sigma]))
+        self.segment_k = 0  # the first keyframe since the last (re)start
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
         self.events: list[EstimatorEvent] = []
         self.update_times_s: list[float] = []
@@ -659,6 +680,7 @@ class GraphBuilder:
             k = self.k_latest + 1
             self.t0_ns = stamp_ns - k * self.dt_ns
         state.k, state.stamp_ns = k, stamp_ns
+        self.segment_k = k
         g = self.pending.graph
         g.add(gtsam.PriorFactorPose3(X(k), state.T_E_Q, _sigmas(sigmas["x"])))
         g.add(gtsam.PriorFactorVector(V(k), state.v_E_Q, _sigmas(sigmas["v"])))
@@ -714,6 +736,8 @@ class GraphBuilder:
         g.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), self.twist_prior))
         if self.deck_tilt is not None:
             g.add(deck_tilt_factor(S(k0), W(k0), W(k1), *self.deck_tilt))
+        if self.heave is not None and k0 > self.segment_k:
+            g.add(heave_oscillator_factor(W(k0 - 1), W(k0), W(k1), *self.heave))
         g.add(gauss_markov_factor(G(k0), G(k1), phi_q, _sigmas(n.gps_quad_bias_ss * math.sqrt(1.0 - phi_q**2))))
         g.add(gauss_markov_factor(H(k0), H(k1), phi_s, _sigmas(n.gps_ship_bias_ss * math.sqrt(1.0 - phi_s**2))))
         g.add(gtsam.BetweenFactorDouble(Y(k0), Y(k1), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, n.heading_walk_std * math.sqrt(dt))))

@@ -236,3 +236,33 @@ def test_twist_prior_is_as_firm_per_second_at_any_keyframe_rate() -> None:
     }
     np.testing.assert_allclose(info[20.0], 0.5 * info[10.0], rtol=1e-12, atol=1e-12)
     assert info[10.0][3, 3] == pytest.approx(1.0 / 0.3**2, rel=1e-9)  # the sideslip std as given, at the reference rate
+
+
+def test_heave_oscillator_factor_is_an_oscillator_step_on_the_heave_rate() -> None:
+    """A free damped oscillation of the heave rate leaves an O(dt^3) residual; one of half the period does not."""
+    from shipnav.estimation.graph.factors import heave_oscillator_factor
+
+    period, zeta, dt = 6.0, 0.3, 0.05
+    w0 = 2 * math.pi / period
+    wd = w0 * math.sqrt(1 - zeta**2)
+
+    def twist(t: float) -> np.ndarray:
+        w = np.array([0.01, -0.02, 0.003, 0.1, 2.0, 0.0])  # only w[5], the heave rate, enters
+        w[5] = 0.4 * math.exp(-zeta * w0 * t) * math.cos(wd * t)
+        return w
+
+    values = gtsam.Values()
+    for i, key in enumerate((1, 2, 3)):
+        values.insert(key, twist(1.0 + i * dt))
+    sigma = 1e-3
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, sigma)
+    fits = heave_oscillator_factor(1, 2, 3, w0, zeta, dt, noise)
+    wrong = heave_oscillator_factor(1, 2, 3, 2 * math.pi / 3.0, zeta, dt, noise)
+    e_fit = math.sqrt(2 * fits.error(values)) * sigma
+    e_wrong = math.sqrt(2 * wrong.error(values)) * sigma
+    assert e_fit < 1e-5  # the Euler step's truncation: 1.0e-6 m/s
+    assert e_wrong > 100 * e_fit  # 7.2e-4 m/s
+    # linear in the twists: the Jacobian is the same at any linearisation point
+    A, _ = fits.linearize(values).jacobian()
+    np.testing.assert_allclose(A[0, [5, 11, 17]] * sigma, [1 - 2 * zeta * w0 * dt, -2 + (w0 * dt) ** 2 + 2 * zeta * w0 * dt, 1.0])
+    assert np.count_nonzero(A) == 3

@@ -100,7 +100,7 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 
 @pytest.mark.parametrize("seed", [3, 11])
 def test_fgo_dropout_drift(scenario, seed: int) -> None:
-    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.22, 0.05, 0.20 m)."""
+    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.22, 0.06, 0.21 m)."""
     assert _dropout_drift(scenario, seed) <= 0.25
 
 
