@@ -481,7 +481,7 @@ class FgoConfig(Section):
     ship_heave_rate_std_mps: float = param(
         1.0,
         "prior on the pad's vertical (deck-normal) velocity, per keyframe at 10 Hz (scaled likewise): the deck heaves about a "
-        "mean. Used only with the heave oscillator off (deck_heave_period_s = 0)",
+        "mean. Not used with the heave oscillator on (deck_heave_period_s > 0)",
         gt=0.0,
     )
     ship_prior_point_M_m: Vec3 | None = param(
@@ -503,11 +503,12 @@ class FgoConfig(Section):
         length=2,
     )
     deck_heave_period_s: float = param(
-        6.0,
+        0.0,
         "natural period of a damped-oscillator prior on the deck point's heave (deck-normal) velocity "
-        "(factors.heave_oscillator_factor; [ship.deck] heave_period_s). Against the mean-0 heave-rate prior it replaces, "
-        "over 20 paper logs: stage-C vertical RMS 0.023 against 0.025 m, NEES 2.63 against 2.57. 0 turns it off and "
-        "brings back that prior (ship_heave_rate_std_mps)",
+        "(factors.heave_oscillator_factor), in place of the mean-0 heave-rate prior (ship_heave_rate_std_mps); 0 = off. "
+        "With 6 s ([ship.deck] heave_period_s) over 20 paper logs: stage-C vertical RMS 0.023 against 0.025 m, NEES 2.63 "
+        "against 2.57, but the smoother's update p95 11 against 6-7 ms (its factor spans three keyframes and widens "
+        "the cliques), over the 10 ms target: off by default",
         ge=0.0,
     )
     deck_heave_damping: float = param(0.3, "damping ratio of that oscillator ([ship.deck] damping_ratio of heave)", ge=0.0)

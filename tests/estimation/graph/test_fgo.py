@@ -57,6 +57,18 @@ def test_fgo_tracks_relative_position_and_heading_bias(nominal) -> None:
     assert late[:, 4].all()  # relative estimate valid throughout tracking
 
 
+def test_fgo_with_the_heave_oscillator(nominal) -> None:
+    """``deck_heave_period_s > 0`` (off by default: it costs update time) tracks as well as the nominal graph."""
+    from shipnav.evaluation.sweep import apply_override
+
+    sc, run, _, rows = nominal
+    heave = _run_online(create_estimator("fgo", apply_override(sc, "estimator.fgo.deck_heave_period_s", 6.0)), run)
+    late, nominal_late = heave[heave[:, 0] > 20.0], rows[rows[:, 0] > 20.0]
+    assert _rms(late[:, 2]) < 0.08
+    assert _rms(late[:, 2]) < 1.2 * _rms(nominal_late[:, 2])
+    assert late[:, 4].all()
+
+
 def test_fgo_relative_nees_is_consistent(nominal) -> None:
     """Mean NEES of the 3-D relative position inside a generous band (correlated samples): not overconfident."""
     _, _, _, rows = nominal
@@ -100,7 +112,7 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 
 @pytest.mark.parametrize("seed", [3, 11])
 def test_fgo_dropout_drift(scenario, seed: int) -> None:
-    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.22, 0.06, 0.21 m)."""
+    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.22, 0.05, 0.20 m)."""
     assert _dropout_drift(scenario, seed) <= 0.25
 
 
