@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, yaw_from_R
+from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, so3_exp, so3_log, yaw_from_R
 from shipnav.io.mcap_log import LogReader
 from shipnav.io.scenario import parse_scenario
 from shipnav.records import GpsFix, GpsSource, MissionPhase, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections
@@ -34,8 +34,25 @@ class Track:
         return np.stack([np.interp(t_s, self.t_s, self.p[:, k]) for k in range(3)], axis=1)
 
     def R_at(self, t_s: np.ndarray) -> np.ndarray:
-        idx = np.clip(np.searchsorted(self.t_s, t_s), 0, len(self.t_s) - 1)
-        return self.R[idx]
+        """Rotations at ``t_s``, interpolated along the geodesic between the neighbouring samples (held at the ends).
+
+        (The next sample instead was up to 10 mrad off at 1 rad/s between 50 Hz truth samples.)
+        """
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        if len(self.t_s) < 2:
+            return self.R[np.zeros(t.shape, dtype=int)]
+        i = np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, len(self.t_s) - 2)
+        span = self.t_s[i + 1] - self.t_s[i]
+        a = np.clip(np.divide(t - self.t_s[i], span, out=np.zeros_like(t), where=span > 0), 0.0, 1.0)
+        out = np.empty((t.size, 3, 3))
+        for n, (k, frac) in enumerate(zip(i, a, strict=True)):
+            if frac == 0.0:
+                out[n] = self.R[k]
+            elif frac == 1.0:
+                out[n] = self.R[k + 1]
+            else:
+                out[n] = self.R[k] @ so3_exp(frac * so3_log(self.R[k].T @ self.R[k + 1]))
+        return out
 
 
 @dataclass(slots=True)
