@@ -127,11 +127,18 @@ def gauss_markov_factor(key0: int, key1: int, phi: float, noise: gtsam.noiseMode
     """
     zero = np.zeros(3)
     (H0, H1) = gauss_markov_error(zero, zero, phi)[1]
-    linear = gtsam.JacobianFactor(key0, H0, key1, H1, zero, noise)
+    return _linear_factor([(key0, H0), (key1, H1)], noise)
+
+
+def _linear_factor(terms: list[tuple[int, np.ndarray]], noise: gtsam.noiseModel.Base) -> gtsam.LinearContainerFactor:
+    """``sum_i A_i x_i = 0`` on Euclidean (vector) variables as a built-in factor, linearised at 0 and exact
+    everywhere: no Python call at each linearisation (gtsam takes up to 3 terms)."""
+    args: list = []
     at = gtsam.Values()
-    at.insert(key0, zero)
-    at.insert(key1, zero)
-    return gtsam.LinearContainerFactor(linear, at)
+    for key, A in terms:
+        args += [key, A]
+        at.insert(key, np.zeros(A.shape[1]))
+    return gtsam.LinearContainerFactor(gtsam.JacobianFactor(*args, np.zeros(terms[0][1].shape[0]), noise), at)
 
 
 def heading_attitude_factor(
@@ -202,14 +209,11 @@ def heave_oscillator_factor(
     ``v' ~ (v_1 - v_0) / dt``, one Euler step is ``e = v_2 - 2 v_1 + v_0 + omega0^2 dt^2 v_1 + 2 zeta omega0 dt
     (v_1 - v_0)``, with std ``sqrt(q dt) dt`` for a forcing PSD ``q``. Linear in the twists: a built-in factor.
     """
-    zero = np.zeros(6)
-    rows = []
-    for c in (1.0 - 2.0 * zeta * omega0 * dt, -2.0 + (omega0 * dt) ** 2 + 2.0 * zeta * omega0 * dt, 1.0):
+    terms = []
+    for key, c in zip(
+        (key0, key1, key2), (1.0 - 2.0 * zeta * omega0 * dt, -2.0 + (omega0 * dt) ** 2 + 2.0 * zeta * omega0 * dt, 1.0), strict=True
+    ):
         row = np.zeros((1, 6))
         row[0, 5] = c
-        rows.append(row)
-    linear = gtsam.JacobianFactor(key0, rows[0], key1, rows[1], key2, rows[2], np.zeros(1), noise)
-    at = gtsam.Values()
-    for key in (key0, key1, key2):
-        at.insert(key, zero)
-    return gtsam.LinearContainerFactor(linear, at)
+        terms.append((key, row))
+    return _linear_factor(terms, noise)
