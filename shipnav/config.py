@@ -250,14 +250,12 @@ class GpsConfig(Section):
     noise_std_m: Vec2 = param((0.5, 1.0), "white noise std (horizontal, vertical)", ge=0.0, length=2)
     bias_std_m: Vec2 = param((3.5, 1.0), "steady-state std of the Gauss-Markov bias (horizontal per axis, vertical)", ge=0.0, length=2)
     bias_tau_s: float = param(300.0, "correlation time of the bias", gt=0.0)
-    initial_bias_E_m: Vec3 | None = param(None, "bias at t = 0; unset draws it from the stationary distribution")
+    initial_bias_E_m: Vec3 | None = param(None, "bias at t = 0; unset draws it from the stationary distribution", length=3)
     velocity: bool = param(False, "also report velocity")
     velocity_noise_std_mps: float = param(0.1, "white noise on reported velocity", ge=0.0)
     outages_s: tuple[Vec2, ...] = param((), "[start, end] intervals without fixes")
 
     def check(self) -> None:
-        if self.initial_bias_E_m is not None and len(self.initial_bias_E_m) != 3:
-            raise ConfigError(f"initial_bias_E_m must have 3 elements; got {list(self.initial_bias_E_m)!r}")
         for interval in self.outages_s:
             if len(interval) != 2 or not interval[0] < interval[1]:
                 raise ConfigError(f"outages_s intervals must be [start, end] with start < end; got {list(interval)!r}")
@@ -502,6 +500,14 @@ class FgoConfig(Section):
         ge=0.0,
         length=2,
     )
+    deck_tilt_damping: Vec2 = param((0.3, 0.1), "damping ratios of those oscillators (x, y), [ship.deck] damping_ratio", ge=0.0, length=2)
+    deck_tilt_accel_psd: Vec2 = param(
+        (1e-4, 1e-4),
+        "power spectral density of the oscillators' forcing (x, y), rad^2/s^3; a stationary tilt std sigma needs "
+        "4 zeta w0^3 sigma^2 (paper deck: roll 1.4 deg at 9 s, pitch 0.45 deg: ~1e-4)",
+        gt=0.0,
+        length=2,
+    )
     deck_heave_period_s: float = param(
         0.0,
         "natural period of a damped-oscillator prior on the deck point's heave (deck-normal) velocity "
@@ -516,14 +522,6 @@ class FgoConfig(Section):
         0.15,
         "power spectral density of its forcing, (m/s)^2/s^3: a stationary heave-rate std s needs 4 zeta w0^3 s^2 (paper pad: 0.33 m/s RMS)",
         gt=0.0,
-    )
-    deck_tilt_damping: Vec2 = param((0.3, 0.1), "damping ratios of those oscillators (x, y), [ship.deck] damping_ratio", ge=0.0, length=2)
-    deck_tilt_accel_psd: Vec2 = param(
-        (1e-4, 1e-4),
-        "power spectral density of the oscillators' forcing (x, y), rad^2/s^3; a stationary tilt std sigma needs "
-        "4 zeta w0^3 sigma^2 (paper deck: roll 1.4 deg at 9 s, pitch 0.45 deg: ~1e-4)",
-        gt=0.0,
-        length=2,
     )
     ship_angular_accel_psd: Vec3 = param(
         (0.002, 0.002, 1e-4),

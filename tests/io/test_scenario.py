@@ -55,6 +55,7 @@ def test_unknown_table_is_refused(tmp_path):
         ("[camera]\nhfov_deg = 180\n", r"\[camera\] hfov_deg must be > 0.0 and < 180.0; got 180.0"),
         ("[wind]\nmean_E_mps = [1, 2]\n", r"\[wind\] mean_E_mps must have 3 elements; got \[1, 2\]"),
         ("[wind]\ngusts = 1\n", r"\[wind\] gusts must be true or false; got 1"),
+        ("[gps]\ninitial_bias_E_m = [1, 2]\n", r"\[gps\] initial_bias_E_m must have 3 elements; got \[1, 2\]"),
         (
             "[estimator.fgo]\nship_prior_point_M_m = [0, -5]\n",
             r"\[estimator.fgo\] ship_prior_point_M_m must have 3 elements; got \[0, -5\]",

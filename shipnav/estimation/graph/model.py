@@ -128,8 +128,8 @@ class GraphNoise:
         params = gtsam.PreintegrationParams.MakeSharedU(GRAVITY_MPS2)
         dt_imu = 1.0 / imu.rate_hz
         # discrete per-sample std -> continuous density (std * sqrt(dt)), with a floor
-        accel_density = max(imu.accel_noise_std_mps2, 1e-3) * math.sqrt(dt_imu) * 1.0
-        gyro_density = max(imu.gyro_noise_std_radps, 1e-4) * math.sqrt(dt_imu) * 1.0
+        accel_density = max(imu.accel_noise_std_mps2, 1e-3) * math.sqrt(dt_imu)
+        gyro_density = max(imu.gyro_noise_std_radps, 1e-4) * math.sqrt(dt_imu)
         params.setAccelerometerCovariance(np.eye(3) * accel_density**2)
         params.setGyroscopeCovariance(np.eye(3) * gyro_density**2)
         params.setIntegrationCovariance(np.eye(3) * 1e-8)
@@ -165,13 +165,17 @@ class GraphNoise:
                 fgo.ship_sideslip_std_mps,
                 fgo.ship_heave_rate_std_mps,
                 tilt_rate_prior=not _deck_oscillator_on(fgo),
-                heave_rate_prior=fgo.deck_heave_period_s == 0,
+                heave_rate_prior=not _heave_oscillator_on(fgo),
             ),
         )
 
 
 def _deck_oscillator_on(fgo: FgoConfig) -> bool:
     return all(p > 0 for p in fgo.deck_tilt_periods_s)
+
+
+def _heave_oscillator_on(fgo: FgoConfig) -> bool:
+    return fgo.deck_heave_period_s > 0
 
 
 def deck_point_M_m(scenario: Scenario) -> np.ndarray:
@@ -489,17 +493,16 @@ class GraphBuilder:
         )
         # the twist prior is a density in time: its stds are those of one keyframe at 10 Hz, and each keyframe gets the
         # information of its own interval, so the prior holds the twist as firmly per second at any keyframe rate
-        per_keyframe = (self.dt_ns / NS) / TWIST_PRIOR_REFERENCE_S
+        dt = self.dt_ns / NS
+        per_keyframe = dt / TWIST_PRIOR_REFERENCE_S
         self.twist_prior = gtsam.noiseModel.Gaussian.Information(per_keyframe * (A.T @ self.noise.ship_twist_information @ A))
         self.deck_tilt = None  # deck_tilt_factor's (omega0, zeta, dt, noise)
         if _deck_oscillator_on(self.cfg):
-            dt = self.dt_ns / NS
             noise = _sigmas(np.sqrt(np.array(self.cfg.deck_tilt_accel_psd) * dt))
             omega0 = 2.0 * math.pi / np.array(self.cfg.deck_tilt_periods_s, dtype=float)
             self.deck_tilt = (omega0, np.array(self.cfg.deck_tilt_damping, dtype=float), dt, noise)
         self.heave = None  # heave_oscillator_factor's (omega0, zeta, dt, noise)
-        if self.cfg.deck_heave_period_s > 0:
-            dt = self.dt_ns / NS
+        if _heave_oscillator_on(self.cfg):
             sigma = math.sqrt(self.cfg.deck_heave_rate_psd * dt) * dt
             self.heave = (2.0 * math.pi / self.cfg.deck_heave_period_s, self.cfg.deck_heave_damping, dt, _sigmas([sigma]))
         self.segment_k = 0  # the first keyframe since the last (re)start
