@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from shipnav.estimation.base import create_estimator
-from shipnav.estimation.graph.model import FixedLagSolver, SmootherError
+from shipnav.estimation.graph.model import FixedLagSolver, SmootherError, deck_point_M_m
+from shipnav.evaluation.sweep import apply_override
 from shipnav.frames import relative_position_bfi
 from shipnav.records import ImuSample, TagDetections
 
@@ -59,8 +60,6 @@ def test_fgo_tracks_relative_position_and_heading_bias(nominal) -> None:
 
 def test_fgo_with_the_heave_oscillator(nominal) -> None:
     """``deck_heave_period_s > 0`` (off by default: it costs update time) tracks as well as the nominal graph."""
-    from shipnav.evaluation.sweep import apply_override
-
     sc, run, _, rows = nominal
     heave = _run_online(create_estimator("fgo", apply_override(sc, "estimator.fgo.deck_heave_period_s", 6.0)), run)
     late, nominal_late = heave[heave[:, 0] > 20.0], rows[rows[:, 0] > 20.0]
@@ -137,8 +136,6 @@ def _dropout_drift(scenario, seed: int) -> float:
 def test_the_deck_model_is_what_holds_the_pad_through_a_dropout(scenario) -> None:
     """The graph before the deck model (motion prior on the pad itself, a mean-0 prior on the roll and pitch rates,
     softer PSDs, one attitude report per keyframe) drifted 0.68 m through the same dropout (seed 3), against 0.22 m."""
-    from shipnav.evaluation.sweep import apply_override
-
     old = scenario
     for key, value in (
         ("estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, 0.0]),
@@ -218,7 +215,6 @@ def test_fgo_attitude_reports(scenario, monkeypatch, reports: str, ratio: float)
     """One attitude factor per keyframe: from the 5 reports of its 100 Hz interval at std / sqrt(5) (``"all"``), or
     from the report at the keyframe (``"keyframe"``); the graph tracks either way."""
     from shipnav.estimation.graph import model
-    from shipnav.evaluation.sweep import apply_override
 
     sc = apply_override(scenario, "estimator.fgo.attitude_reports", reports)
     sigmas = []
@@ -238,9 +234,6 @@ def test_fgo_attitude_reports(scenario, monkeypatch, reports: str, ratio: float)
 
 def test_the_deck_point_is_derived_from_the_pad_offset(scenario) -> None:
     """Unset, P is the point of the roll axis below the pad: (-x, 0, -z) for the pad offset (x, y, z)."""
-    from shipnav.estimation.graph.model import deck_point_M_m
-    from shipnav.evaluation.sweep import apply_override
-
     assert deck_point_M_m(scenario) == pytest.approx([0.0, 0.0, -5.0])
     off_centre = apply_override(scenario, "ship.deck.pad_offset_M_m", [2.0, -20.0, 7.0])
     assert deck_point_M_m(off_centre) == pytest.approx([-2.0, 0.0, -7.0])

@@ -52,13 +52,13 @@ def mission_log(tmp_path_factory: pytest.TempPathFactory):
 
 
 def _tilt_nees(scn, records, truth, integration: str) -> np.ndarray:
-    """Per-axis NEES of the graph's horizontal tilt (E frame) at keyframes on the truth's 50 Hz grid, after 10 s."""
+    """Per-axis NEES of the graph's horizontal tilt (E frame) at every keyframe after 10 s (truth interpolated)."""
     est = create_estimator("fgo", apply_override(scn, "estimator.fgo.imu_integration", integration))
     last, z2 = -1, []
     for r in records:
         est.process(r)
         st = est.builder.latest
-        if st is None or st.cov is None or st.k == last or st.stamp_ns % 20_000_000 or st.stamp_ns < 10e9:
+        if st is None or st.cov is None or st.k == last or st.stamp_ns < 10e9:
             continue
         last = st.k
         R_est = st.T_E_Q.rotation().matrix()
