@@ -442,6 +442,20 @@ class FgoConfig(Section):
     heading_bias_walk_std_dps: float = param(
         0.25, "random walk of the heading bias, deg/sqrt(s) (a Gauss-Markov bias of std s, time constant tau: s sqrt(2 / tau))", gt=0.0
     )
+    accel_bias_walk_std_mps2: float = param(
+        1e-4,
+        "random walk of the accelerometer bias, m/s^2/sqrt(s). The simulator's IMU biases are constant ([imu] "
+        "accel_bias_std_mps2 is the turn-on bias); give a real IMU's bias instability here. Along the horizontal a bias "
+        "is the same as a tilt of bias / g, which no attitude report sees: with 1e-3, 83% of 48 paper-log 5 s dropouts "
+        "were within 0.25 m, with 1e-4 90%",
+        gt=0.0,
+    )
+    gyro_bias_walk_std_radps: float = param(
+        1e-5,
+        "random walk of the gyro bias, rad/s/sqrt(s); the simulator's is constant. With 1e-4 the tilt's own sigma was "
+        "0.74 against 0.66 mrad (paper log 2)",
+        gt=0.0,
+    )
     imu_integration: str = param(
         "trapezoid",
         "how an IMU sample enters the preintegration: 'trapezoid' holds the mean of two consecutive samples over the "

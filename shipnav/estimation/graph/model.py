@@ -146,7 +146,7 @@ class GraphNoise:
         tag = scenario.tag
         return GraphNoise(
             imu_params=params,
-            bias_walk_sigmas=np.array([1e-3] * 3 + [1e-4] * 3),
+            bias_walk_sigmas=np.array([fgo.accel_bias_walk_std_mps2] * 3 + [fgo.gyro_bias_walk_std_radps] * 3),
             bias_prior_sigmas=np.array([max(imu.accel_bias_std_mps2, 0.01) * 2] * 3 + [max(imu.gyro_bias_std_radps, 1e-3) * 2] * 3),
             gps_quad_sigmas=gq,
             gps_ship_sigmas=gs,
