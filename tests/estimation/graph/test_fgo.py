@@ -111,7 +111,7 @@ def test_fgo_survives_false_tags_and_dropout(scenario) -> None:
 
 @pytest.mark.parametrize("seed", [3, 11])
 def test_fgo_dropout_drift(scenario, seed: int) -> None:
-    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.22, 0.05, 0.20 m)."""
+    """Issue 5's figure, 25 cm through a 5 s dropout, on the two hardest of seeds 3, 7 and 11 (0.20, 0.05, 0.18 m)."""
     assert _dropout_drift(scenario, seed) <= 0.25
 
 
@@ -135,7 +135,7 @@ def _dropout_drift(scenario, seed: int) -> float:
 
 def test_the_deck_model_is_what_holds_the_pad_through_a_dropout(scenario) -> None:
     """The graph before the deck model (motion prior on the pad itself, a mean-0 prior on the roll and pitch rates,
-    softer PSDs, one attitude report per keyframe) drifted 0.68 m through the same dropout (seed 3), against 0.22 m."""
+    softer PSDs, one attitude report per keyframe) drifted 0.67 m through the same dropout (seed 3), against 0.20 m."""
     old = scenario
     for key, value in (
         ("estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, 0.0]),
