@@ -446,8 +446,8 @@ class FgoConfig(Section):
         1e-4,
         "random walk of the accelerometer bias, m/s^2/sqrt(s). The simulator's IMU biases are constant ([imu] "
         "accel_bias_std_mps2 is the turn-on bias); give a real IMU's bias instability here. Along the horizontal a bias "
-        "is the same as a tilt of bias / g, which no attitude report sees: of 48 5 s dropouts in 20 paper logs, 88% were "
-        "within 0.25 m with these defaults, 83% with 1e-3 (and 1e-4 for the gyro)",
+        "is the same as a tilt of bias / g, which no attitude report sees: of 48 5 s dropouts in 20 paper logs, 85% were "
+        "within 0.25 m with these defaults (mean 0.181 m), 83% with 1e-3 and 1e-4 for the gyro (0.188 m)",
         gt=0.0,
     )
     gyro_bias_walk_std_radps: float = param(
