@@ -239,3 +239,13 @@ def test_the_deck_point_is_derived_from_the_pad_offset(scenario) -> None:
     assert deck_point_M_m(off_centre) == pytest.approx([-2.0, 0.0, -7.0])
     at_pad = apply_override(off_centre, "estimator.fgo.ship_prior_point_M_m", [0.0, 0.0, 0.0])
     assert deck_point_M_m(at_pad) == pytest.approx([0.0, 0.0, 0.0])
+
+
+def test_the_imu_bias_walks_are_parameters(scenario) -> None:
+    """The bias random walks of the graph come from [estimator.fgo] (accel, then gyro), per sqrt(s)."""
+    from shipnav.estimation.graph.model import GraphNoise
+
+    np.testing.assert_allclose(GraphNoise.from_scenario(scenario).bias_walk_sigmas, [1e-4] * 3 + [1e-5] * 3)
+    sc = apply_override(scenario, "estimator.fgo.accel_bias_walk_std_mps2", 2e-3)
+    sc = apply_override(sc, "estimator.fgo.gyro_bias_walk_std_radps", 3e-4)
+    np.testing.assert_allclose(GraphNoise.from_scenario(sc).bias_walk_sigmas, [2e-3] * 3 + [3e-4] * 3)
