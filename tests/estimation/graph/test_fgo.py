@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from shipnav.estimation.base import create_estimator
-from shipnav.estimation.graph.model import FixedLagSolver, SmootherError, deck_point_M_m
+from shipnav.estimation.graph.model import FixedLagSolver, GraphNoise, SmootherError, deck_point_M_m
 from shipnav.evaluation.sweep import apply_override
 from shipnav.frames import relative_position_bfi
 from shipnav.records import ImuSample, TagDetections
@@ -226,7 +226,7 @@ def test_fgo_attitude_reports(scenario, monkeypatch, reports: str, ratio: float)
 
     monkeypatch.setattr(model, "heading_attitude_factor", recording)
     rows = _run_online(create_estimator("fgo", sc), make_run(sc, seed=1, duration_s=30.0))
-    measured = np.array(sigmas[1:]) / model.GraphNoise.from_scenario(sc).attitude_sigmas
+    measured = np.array(sigmas[1:]) / GraphNoise.from_scenario(sc).attitude_sigmas
     np.testing.assert_allclose(measured, ratio)  # every keyframe after the first (one report at start)
     late = rows[rows[:, 0] > 20.0]
     assert _rms(late[:, 2]) < 0.08 and late[:, 4].all()
@@ -243,8 +243,6 @@ def test_the_deck_point_is_derived_from_the_pad_offset(scenario) -> None:
 
 def test_the_imu_bias_walks_are_parameters(scenario) -> None:
     """The bias random walks of the graph come from [estimator.fgo] (accel, then gyro), per sqrt(s)."""
-    from shipnav.estimation.graph.model import GraphNoise
-
     np.testing.assert_allclose(GraphNoise.from_scenario(scenario).bias_walk_sigmas, [1e-4] * 3 + [1e-5] * 3)
     sc = apply_override(scenario, "estimator.fgo.accel_bias_walk_std_mps2", 2e-3)
     sc = apply_override(sc, "estimator.fgo.gyro_bias_walk_std_radps", 3e-4)
