@@ -132,7 +132,7 @@ def main() -> None:
         for name in names:
             worst = _drifts(name, scenario, meas, windows, truth)
             pooled[name] += worst
-            print(f"  {name:4s} worst horizontal error per dropout (m): " + " ".join(f"{x:.2f}" for x in worst))
+            print(f"  {name:4s} worst horizontal error per dropout (m): " + " ".join(f"{x:.3f}" for x in worst))
     if args.plot is not None and any(pooled.values()):
         _plot_cdf(pooled, args.window, args.plot)
         print(f"plot: {args.plot}")
@@ -141,8 +141,8 @@ def main() -> None:
         x = x[np.isfinite(x)]
         if x.size:
             print(
-                f"{name}: {x.size} dropouts, median {np.median(x):.2f} m, worst {x.max():.2f} m, "
-                f"{np.mean(x <= TARGET_M):.0%} within {TARGET_M} m"
+                f"{name}: {x.size} dropouts, median {np.median(x):.3f} m, worst {x.max():.3f} m, "
+                f"{np.sum(x <= TARGET_M)} of {x.size} ({np.mean(x <= TARGET_M):.0%}) within {TARGET_M} m"
             )
 
 
