@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, so3_exp, so3_log, yaw_from_R
+from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, yaw_from_R
 from shipnav.io.mcap_log import LogReader
 from shipnav.io.scenario import parse_scenario
 from shipnav.records import GpsFix, GpsSource, MissionPhase, NavEstimate, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections
@@ -44,15 +45,9 @@ class Track:
         i = np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, len(self.t_s) - 2)
         span = self.t_s[i + 1] - self.t_s[i]
         a = np.clip(np.divide(t - self.t_s[i], span, out=np.zeros_like(t), where=span > 0), 0.0, 1.0)
-        out = np.empty((t.size, 3, 3))
-        for n, (k, frac) in enumerate(zip(i, a, strict=True)):
-            if frac == 0.0:
-                out[n] = self.R[k]
-            elif frac == 1.0:
-                out[n] = self.R[k + 1]
-            else:
-                out[n] = self.R[k] @ so3_exp(frac * so3_log(self.R[k].T @ self.R[k + 1]))
-        return out
+        R0 = Rotation.from_matrix(self.R[i])
+        step = (R0.inv() * Rotation.from_matrix(self.R[i + 1])).as_rotvec()
+        return (R0 * Rotation.from_rotvec(a[:, None] * step)).as_matrix()
 
 
 @dataclass(slots=True)
