@@ -26,7 +26,6 @@ from shipnav.estimation.base import create_estimator, known_estimators
 from shipnav.evaluation.offline import scenario_of
 from shipnav.evaluation.series import RunSeries, load_series
 from shipnav.evaluation.sweep import apply_override, parse_overrides
-from shipnav.frames import Transform, relative_position_bfi
 from shipnav.io.mcap_log import LogReader
 from shipnav.records import CameraInfo, GpsFix, GpsVelocity, ImuSample, TagDetections
 
@@ -49,7 +48,7 @@ def _windows(tag_stamps_ns: list[int], window_s: float, every_s: float, tracked_
 def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], truth: RunSeries) -> list[float]:
     """Worst horizontal relative-position error of ``name`` inside each window (nan: no estimate in it)."""
     est = create_estimator(name, scenario)
-    worst = [math.nan] * len(windows)
+    window, t_s, p_rel = [], [], []  # the estimates inside the windows; the truth is read for all of them at the end
     w = 0
     next_ns = windows[0][0] if windows else 0
     for r in meas:
@@ -63,11 +62,14 @@ def _drifts(name: str, scenario, meas: list, windows: list[tuple[int, int]], tru
             break
         if r.stamp_ns < windows[w][0] or (e := est.estimate(r.stamp_ns)) is None:
             continue
-        t = np.array([r.stamp_ns / NS])
-        T_E_Q = Transform(truth.quad.R_at(t)[0], truth.quad.p_at(t)[0])  # type: ignore[union-attr]
-        err = e.p_Qp_M - relative_position_bfi(T_E_Q, truth.ship.p_at(t)[0])  # type: ignore[union-attr]
-        worst[w] = float(np.fmax(worst[w], np.hypot(err[0], err[1])))
-    return worst
+        window.append(w)
+        t_s.append(r.stamp_ns / NS)
+        p_rel.append(e.p_Qp_M)
+    if not t_s:
+        return [math.nan] * len(windows)
+    err = np.array(p_rel) - truth.true_relative_at(np.array(t_s))
+    horizontal, window_of = np.hypot(err[:, 0], err[:, 1]), np.array(window)
+    return [float(horizontal[window_of == k].max()) if np.any(window_of == k) else math.nan for k in range(len(windows))]
 
 
 def _plot_cdf(pooled: dict[str, list[float]], window_s: float, path: Path) -> None:
