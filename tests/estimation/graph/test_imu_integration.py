@@ -54,24 +54,26 @@ def mission_log(tmp_path_factory: pytest.TempPathFactory):
 def _tilt_nees(scn, records, truth, integration: str) -> np.ndarray:
     """Per-axis NEES of the graph's horizontal tilt (E frame) at every keyframe after 10 s (truth interpolated)."""
     est = create_estimator("fgo", apply_override(scn, "estimator.fgo.imu_integration", integration))
-    last, z2 = -1, []
+    last, stamps_s, R_est, cov = -1, [], [], []
     for r in records:
         est.process(r)
         st = est.builder.latest
         if st is None or st.cov is None or st.k == last or st.stamp_ns < 10e9:
             continue
         last = st.k
-        R_est = st.T_E_Q.rotation().matrix()
-        d = R_est @ truth.quad.R_at(np.array([st.stamp_ns / 1e9]))[0].T
-        err = np.array([d[2, 1] - d[1, 2], d[0, 2] - d[2, 0]]) / 2
-        sd = np.sqrt(np.diag(R_est @ st.cov[:3, :3] @ R_est.T))[:2]
-        z2.append((err / sd) ** 2)
-    return np.mean(z2, axis=0)
+        stamps_s.append(st.stamp_ns / 1e9)
+        R_est.append(st.T_E_Q.rotation().matrix())
+        cov.append(st.cov[:3, :3])
+    R, P = np.array(R_est), np.array(cov)
+    d = R @ np.transpose(truth.quad.R_at(np.array(stamps_s)), (0, 2, 1))
+    err = np.stack([d[:, 2, 1] - d[:, 1, 2], d[:, 0, 2] - d[:, 2, 0]], axis=1) / 2
+    var = np.diagonal(R @ P @ np.transpose(R, (0, 2, 1)), axis1=1, axis2=2)[:, :2]
+    return np.mean(err**2 / var, axis=0)
 
 
 def test_fgo_tilt_is_consistent_with_trapezoid_integration(mission_log) -> None:
-    """Trapezoid: NEES 0.85 and 1.00 per axis; holding each sample (half a sample early) makes the tilt lead the
-    truth: 3.4 and 2.9 (seed 1)."""
+    """Trapezoid: NEES 0.91 and 1.19 per axis; holding each sample (half a sample early) makes the tilt lead the
+    truth: 4.2 and 3.6 (seed 1; 0.85 / 1.00 against 3.5 / 2.9 with the IMU bias walks before e48f20e)."""
     trapezoid = _tilt_nees(*mission_log, "trapezoid")
     hold = _tilt_nees(*mission_log, "hold")
     assert np.all(trapezoid < 1.6), trapezoid
