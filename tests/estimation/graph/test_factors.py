@@ -19,6 +19,7 @@ from shipnav.estimation.graph.factors import (
     gps_bias_factor,
     heading_attitude_error,
     heading_attitude_factor,
+    heave_oscillator_factor,
 )
 from shipnav.frames import R_from_euler_zyx
 
@@ -240,8 +241,6 @@ def test_twist_prior_is_as_firm_per_second_at_any_keyframe_rate() -> None:
 
 def test_heave_oscillator_factor_is_an_oscillator_step_on_the_heave_rate() -> None:
     """A free damped oscillation of the heave rate leaves an O(dt^3) residual; one of half the period does not."""
-    from shipnav.estimation.graph.factors import heave_oscillator_factor
-
     period, zeta, dt = 6.0, 0.3, 0.05
     w0 = 2 * math.pi / period
     wd = w0 * math.sqrt(1 - zeta**2)
