@@ -317,7 +317,8 @@ def held_sample(prev: ImuSample, cur: ImuSample, integration: str) -> tuple[np.n
     closes) makes every increment half a sample early. On paper log 2 the graph's quadrotor tilt then
     led the truth by 5.0 ms times the body rate (correlation 0.93): a tilt error of 2.1 mrad RMS
     against its own 0.75 mrad sigma (NEES 8.0 and 6.8 per axis), which leaks gravity into the
-    dead reckoning. With the trapezoid: 0.75 and 0.67 mrad, NEES 1.0 and 0.8.
+    dead reckoning. With the trapezoid: 0.75 and 0.67 mrad, NEES 1.0 and 0.8 (0.72 and 0.62 mrad with today's lower IMU
+    bias walks, ``accel_bias_walk_std_mps2`` and ``gyro_bias_walk_std_radps``).
     """
     if integration == "hold":
         return cur.specific_force_Q_mps2, cur.gyro_Q_radps
