@@ -1,5 +1,22 @@
 """Figures both the closed loop (:mod:`shipnav.sim.runner`) and the evaluation of logs
-(:mod:`shipnav.evaluation`) compute, written once: the per-phase RMS and the touchdown figures.
+(:mod:`shipnav.evaluation`) compute, written once: the per-phase RMS, the NEES and the
+touchdown figures.
+
+- NEES (normalised estimation error squared) of an estimate with error
+  :math:`e_k = \\hat x_k - x_k` and covariance :math:`P_k`:
+  :math:`\\epsilon_k = e_k^\\top P_k^{-1} e_k`, chi-square with d degrees of freedom
+  when the filter is consistent. Averaged over M runs (or N samples),
+  :math:`M\\bar\\epsilon \\sim \\chi^2_{Md}`, so the two-sided 95% band of
+  :math:`\\bar\\epsilon` is :math:`[\\chi^2_{Md}(0.025), \\chi^2_{Md}(0.975)] / M`
+  (Bar-Shalom, Li and Kirubarajan, *Estimation with Applications to Tracking and
+  Navigation*, sec. 5.4.2). That band assumes independent values: the N samples of one
+  run are not (an estimate 0.05 s after another shares nearly all its information), so for
+  a time average the band uses the *effective* sample size
+  :math:`N_{eff} = N / \\tau`, :math:`\\tau = 1 + 2\\sum_{k \\ge 1} \\rho_k` the integrated
+  autocorrelation time of the NEES series, summed over lags until the first
+  :math:`\\rho_k \\le 0` (Geyer's initial positive sequence, simplified), with
+  :math:`\\chi^2_{N_{eff} d} / N_{eff}` matching the mean d and the variance
+  :math:`2d\\tau / N` of the correlated average (:func:`effective_sample_size`).
 
 Pure functions of arrays; nothing here opens a file or prints.
 """
@@ -9,12 +26,24 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from shipnav.records import QuadTruth, ShipTruth
 
-__all__ = ["TouchdownState", "rms", "rms_by_phase", "touchdown_state"]
+__all__ = [
+    "TouchdownState",
+    "effective_sample_size",
+    "nees",
+    "nees_band",
+    "nees_summary",
+    "pool_nees",
+    "rms",
+    "rms_by_phase",
+    "touchdown_state",
+]
 
 
 def rms(values: np.ndarray) -> float | None:
@@ -31,6 +60,138 @@ def rms_by_phase(phase: np.ndarray, columns: Mapping[str, np.ndarray]) -> dict[s
     loop, the mission's phase at each tick)."""
     labels = np.asarray(phase)
     return {name: {k: rms(np.asarray(v)[labels == name]) for k, v in columns.items()} for name in dict.fromkeys(p for p in labels if p)}
+
+
+def nees(errors: np.ndarray, covariances: np.ndarray) -> np.ndarray:
+    """NEES :math:`\\epsilon_k = e_k^\\top P_k^{-1} e_k` of each sample.
+
+    ``errors`` is (N, d) (or (d,) for one sample), ``covariances`` (N, d, d) (or (d, d)).
+    Solved with a Cholesky factor (a covariance must be symmetric positive definite).
+    """
+    e = np.asarray(errors, dtype=float)
+    P = np.asarray(covariances, dtype=float)
+    single = e.ndim == 1
+    if single:
+        e, P = e[None, :], P[None, :, :]
+    if e.ndim != 2 or P.shape != (e.shape[0], e.shape[1], e.shape[1]):
+        raise ValueError(f"nees needs errors (N, d) and covariances (N, d, d); got {e.shape} and {P.shape}")
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        raise ValueError("nees: a covariance is not positive definite") from None
+    # P = L L^T, so e^T P^-1 e = |L^-1 e|^2.
+    w = np.linalg.solve(L, e[:, :, None])[:, :, 0]
+    out = np.sum(w * w, axis=1)
+    return out[0:1] if single else out
+
+
+def effective_sample_size(values: np.ndarray) -> float:
+    """Effective number of independent samples in a correlated series: ``N / tau`` (module docstring), in ``[1, N]``."""
+    x = np.asarray(values, dtype=float).ravel()
+    n = x.size
+    if n == 0 or not np.all(np.isfinite(x)):
+        raise ValueError("effective_sample_size needs a non-empty finite series")
+    x = x - x.mean()
+    var = float(np.dot(x, x))
+    if n < 3 or var <= 0.0:
+        return float(n)
+    f = np.fft.rfft(x, 2 * n)
+    rho = np.fft.irfft(f * np.conj(f))[:n] / var
+    nonpositive = np.flatnonzero(rho[1:] <= 0.0)
+    last = int(nonpositive[0]) if nonpositive.size else n - 1
+    tau = 1.0 + 2.0 * float(np.sum(rho[1 : last + 1]))
+    return float(min(n, max(1.0, n / max(tau, 1.0))))
+
+
+def nees_band(dof: int, n_averaged: float = 1, probability: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``probability`` band of the average of ``n_averaged`` NEES values of ``dof`` dimensions.
+
+    :math:`[\\chi^2_{nd}((1-P)/2),\\ \\chi^2_{nd}((1+P)/2)] / n` (module docstring); ``n_averaged`` may be
+    an effective (non-integer) sample size.
+    """
+    if dof < 1 or n_averaged < 1:
+        raise ValueError(f"nees_band needs dof >= 1 and n_averaged >= 1; got dof={dof}, n_averaged={n_averaged}")
+    if not 0.0 < probability < 1.0:
+        raise ValueError(f"probability must be in (0, 1); got {probability}")
+    k = dof * n_averaged
+    lo = float(stats.chi2.ppf((1.0 - probability) / 2.0, k)) / n_averaged
+    hi = float(stats.chi2.ppf((1.0 + probability) / 2.0, k)) / n_averaged
+    return lo, hi
+
+
+def _positive_definite(P: np.ndarray) -> np.ndarray:
+    """Per sample: is the (N, d, d) stack symmetric positive definite (and finite)?"""
+    ok = np.all(np.isfinite(P.reshape(len(P), -1)), axis=1)
+    out = np.zeros(len(P), dtype=bool)
+    if np.any(ok):
+        sym = 0.5 * (P[ok] + np.swapaxes(P[ok], 1, 2))
+        out[np.flatnonzero(ok)] = np.linalg.eigvalsh(sym)[:, 0] > 0.0
+    return out
+
+
+NO_NEES: dict[str, Any] = {
+    "n": 0,
+    "mean": None,
+    "band": None,
+    "n_eff": None,
+    "band_effective": None,
+    "in_effective_band": None,
+    "fraction_in_sample_band": None,
+}
+
+
+def nees_summary(errors: np.ndarray, covariances: np.ndarray) -> dict[str, Any]:
+    """Mean NEES of one run with its chi-square bands (over all samples and over the effective
+    sample size), and the share of samples inside the one-sample band. Samples whose error is
+    not finite (NaN marks "no estimate") or whose covariance is not positive definite are left
+    out; ``values`` and ``keep`` are the per-sample NEES and the mask of the samples used."""
+    dof = errors.shape[1]
+    if len(errors) == 0:
+        return NO_NEES | {"dof": dof, "values": np.zeros(0), "keep": np.zeros(0, dtype=bool)}
+    keep = _positive_definite(covariances) & np.all(np.isfinite(errors), axis=1)
+    n = int(np.sum(keep))
+    if n == 0:
+        return NO_NEES | {"dof": dof, "values": np.zeros(0), "keep": keep}
+    values = nees(errors[keep], covariances[keep])
+    lo1, hi1 = nees_band(dof, 1)
+    mean = float(np.mean(values))
+    n_eff = effective_sample_size(values)
+    lo, hi = nees_band(dof, n_eff)
+    return {
+        "dof": dof,
+        "n": n,
+        "mean": mean,
+        "band": list(nees_band(dof, n)),
+        "n_eff": n_eff,
+        "band_effective": [lo, hi],
+        "in_effective_band": bool(lo <= mean <= hi),
+        "fraction_in_sample_band": float(np.mean((values >= lo1) & (values <= hi1))),
+        "values": values,
+        "keep": keep,
+    }
+
+
+def pool_nees(items: list[Mapping[str, Any]]) -> dict[str, Any]:
+    """Pool the :func:`nees_summary` of independent runs (their JSON fields): the mean over all
+    samples, the bands of the pooled sample count and of the summed effective sample sizes, and
+    how many runs' means lie inside their own effective band. Runs without samples are left out."""
+    items = [i for i in items if i.get("n")]
+    n = sum(i["n"] for i in items)
+    if n == 0:
+        return dict(NO_NEES)
+    dof = items[0]["dof"]
+    n_eff = sum(i["n_eff"] for i in items)
+    return {
+        "dof": dof,
+        "n": n,
+        "runs": len(items),
+        "mean": sum(i["mean"] * i["n"] for i in items) / n,
+        "band": list(nees_band(dof, n)),
+        "n_eff": n_eff,
+        "band_effective": list(nees_band(dof, n_eff)),
+        "runs_in_effective_band": sum(1 for i in items if i["in_effective_band"]),
+        "fraction_in_sample_band": sum(i["fraction_in_sample_band"] * i["n"] for i in items) / n,
+    }
 
 
 @dataclass(frozen=True, slots=True, eq=False)

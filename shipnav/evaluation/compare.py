@@ -17,13 +17,13 @@ Metrics of one run (:func:`run_metrics`), per mission phase and over the whole l
   ``p_E_S`` vs the pad's ``T_E_M`` position), horizontal and vertical RMS;
 - heading bias :math:`b_\\psi` (wrapped difference, deg) and the GPS biases :math:`b_P`
   (horizontal norm, m);
-- NEES (:func:`shipnav.evaluation.metrics.nees`) of the relative position (3 dof, the
+- NEES (:func:`shipnav.metrics_core.nees`) of the relative position (3 dof, the
   position block of ``cov_relative``), the quadrotor position (3 dof, ``cov_quad``) and the
   heading bias (1 dof): the mean over the run with its chi-square 95% band
-  (:func:`~shipnav.evaluation.metrics.nees_band`) and the share of samples inside the
+  (:func:`~shipnav.metrics_core.nees_band`) and the share of samples inside the
   one-sample band. Successive samples of one run are correlated, so the band of N samples
   (``band``) is far narrower than it should be; ``band_effective`` is the band of the
-  effective sample size ``n_eff`` (:func:`~shipnav.evaluation.metrics.effective_sample_size`),
+  effective sample size ``n_eff`` (:func:`~shipnav.metrics_core.effective_sample_size`),
   the one to test a run's mean against. Pooled over logs, ``n_eff`` adds up (the logs are
   independent) and ``runs_in_effective_band`` counts the logs whose mean is inside their own.
 
@@ -55,14 +55,14 @@ import numpy as np
 
 from shipnav.config import Scenario
 from shipnav.errors import LogError, ShipnavError, UsageError
-from shipnav.evaluation.metrics import aggregate_phase_rms, effective_sample_size, nees, nees_band, percentiles, rms, rms_by_phase
+from shipnav.evaluation.metrics import aggregate_phase_rms, percentiles, rms, rms_by_phase
 from shipnav.evaluation.offline import run_estimator_over_log, scenario_of
 from shipnav.evaluation.series import NS, RunSeries, load_series, phase_at
 from shipnav.evaluation.workers import run_pool
 from shipnav.io.log_source import read_status
 from shipnav.io.logs import open_log
 from shipnav.io.ros_convert import ROLE_TOPICS
-from shipnav.metrics_core import touchdown_state
+from shipnav.metrics_core import NO_NEES, nees_summary, pool_nees, touchdown_state
 from shipnav.overrides import apply_override
 from shipnav.records import NavEstimate, SensorBiasTruth
 
@@ -105,53 +105,6 @@ def missing_topics(present: Sequence[str], estimator: str, topic_map: dict[str, 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def _positive_definite(P: np.ndarray) -> np.ndarray:
-    """Per sample: is the (N, d, d) stack symmetric positive definite (and finite)?"""
-    ok = np.all(np.isfinite(P.reshape(len(P), -1)), axis=1)
-    out = np.zeros(len(P), dtype=bool)
-    if np.any(ok):
-        sym = 0.5 * (P[ok] + np.swapaxes(P[ok], 1, 2))
-        out[np.flatnonzero(ok)] = np.linalg.eigvalsh(sym)[:, 0] > 0.0
-    return out
-
-
-_NO_NEES: dict[str, Any] = {
-    "n": 0,
-    "mean": None,
-    "band": None,
-    "n_eff": None,
-    "band_effective": None,
-    "in_effective_band": None,
-    "fraction_in_sample_band": None,
-}
-
-
-def _nees_summary(errors: np.ndarray, covariances: np.ndarray) -> dict[str, Any]:
-    """Mean NEES of one run with its chi-square band, and the share of samples in the one-sample band."""
-    dof = errors.shape[1]
-    keep = _positive_definite(covariances) & np.all(np.isfinite(errors), axis=1)
-    n = int(np.sum(keep))
-    if n == 0:
-        return _NO_NEES | {"dof": dof, "values": np.zeros(0)}
-    values = nees(errors[keep], covariances[keep])
-    lo1, hi1 = nees_band(dof, 1)
-    mean = float(np.mean(values))
-    n_eff = effective_sample_size(values)
-    lo, hi = nees_band(dof, n_eff)
-    return {
-        "dof": dof,
-        "n": n,
-        "mean": mean,
-        "band": list(nees_band(dof, n)),
-        "n_eff": n_eff,
-        "band_effective": [lo, hi],
-        "in_effective_band": bool(lo <= mean <= hi),
-        "fraction_in_sample_band": float(np.mean((values >= lo1) & (values <= hi1))),
-        "values": values,
-        "keep": keep,
-    }
 
 
 @dataclass(slots=True)
@@ -326,12 +279,12 @@ def run_metrics(
 
     cov_rel = np.array([e.cov_relative for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
     cov_q = np.array([e.cov_quad for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
-    nees_rel = _nees_summary(np.where(valid[:, None], e_rel, np.nan), cov_rel)
-    nees_q = _nees_summary(e_q, cov_q)
+    nees_rel = nees_summary(np.where(valid[:, None], e_rel, np.nan), cov_rel)
+    nees_q = nees_summary(e_q, cov_q)
     nees_h = (
-        _nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
+        nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
         if biases is not None
-        else _NO_NEES | {"dof": 1, "values": np.zeros(0)}
+        else NO_NEES | {"dof": 1, "values": np.zeros(0)}
     )
     series_out = {
         "t_s": t,
@@ -467,24 +420,7 @@ def _aggregate(per_log: list[dict[str, Any]], estimators: Sequence[str]) -> dict
         overall = aggregate_phase_rms([{"overall": r["overall"]} for r in with_truth]).get("overall", {})
         nees_out: dict[str, Any] = {}
         for key in ("relative_position", "quad_position", "heading_bias"):
-            items = [r["nees"][key] for r in with_truth if r["nees"].get(key, {}).get("n")]
-            n = sum(i["n"] for i in items)
-            if n == 0:
-                nees_out[key] = dict(_NO_NEES)
-                continue
-            dof = items[0]["dof"]
-            n_eff = sum(i["n_eff"] for i in items)
-            nees_out[key] = {
-                "dof": dof,
-                "n": n,
-                "runs": len(items),
-                "mean": sum(i["mean"] * i["n"] for i in items) / n,
-                "band": list(nees_band(dof, n)),
-                "n_eff": n_eff,
-                "band_effective": list(nees_band(dof, n_eff)),
-                "runs_in_effective_band": sum(1 for i in items if i["in_effective_band"]),
-                "fraction_in_sample_band": sum(i["fraction_in_sample_band"] * i["n"] for i in items) / n,
-            }
+            nees_out[key] = pool_nees([r["nees"].get(key, {}) for r in with_truth])
         out[name] = {
             "runs_ok": len(runs),
             "runs_with_truth": len(with_truth),

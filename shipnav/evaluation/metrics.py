@@ -16,21 +16,8 @@ build their tables from these.
   ``rms[phase][metric]``, the paper's Table I figures); over runs they pool as
   :math:`\\sqrt{\\frac1m\\sum_j r_j^2}` (every run weighted equally) with the median
   and the 95th percentile beside it.
-- NEES (normalised estimation error squared) of an estimate with error
-  :math:`e_k = \\hat x_k - x_k` and covariance :math:`P_k`:
-  :math:`\\epsilon_k = e_k^\\top P_k^{-1} e_k`, chi-square with d degrees of freedom
-  when the filter is consistent. Averaged over M runs (or N samples),
-  :math:`M\\bar\\epsilon \\sim \\chi^2_{Md}`, so the two-sided 95% band of
-  :math:`\\bar\\epsilon` is :math:`[\\chi^2_{Md}(0.025), \\chi^2_{Md}(0.975)] / M`
-  (Bar-Shalom, Li and Kirubarajan, *Estimation with Applications to Tracking and
-  Navigation*, sec. 5.4.2). That band assumes independent values: the N samples of one
-  run are not (an estimate 0.05 s after another shares nearly all its information), so for
-  a time average the band uses the *effective* sample size
-  :math:`N_{eff} = N / \\tau`, :math:`\\tau = 1 + 2\\sum_{k \\ge 1} \\rho_k` the integrated
-  autocorrelation time of the NEES series, summed over lags until the first
-  :math:`\\rho_k \\le 0` (Geyer's initial positive sequence, simplified), with
-  :math:`\\chi^2_{N_{eff} d} / N_{eff}` matching the mean d and the variance
-  :math:`2d\\tau / N` of the correlated average (:func:`effective_sample_size`).
+- NEES, its bands and the effective sample size: :mod:`shipnav.metrics_core` (the closed loop
+  reports them too).
 """
 
 from __future__ import annotations
@@ -42,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from shipnav.metrics_core import rms, rms_by_phase
+from shipnav.metrics_core import effective_sample_size, nees, nees_band, rms, rms_by_phase
 
 __all__ = [
     "PhaseRms",
@@ -182,29 +169,6 @@ def aggregate_phase_rms(runs: Iterable[Mapping[str, Mapping[str, float | None]]]
     return out
 
 
-def nees(errors: np.ndarray, covariances: np.ndarray) -> np.ndarray:
-    """NEES :math:`\\epsilon_k = e_k^\\top P_k^{-1} e_k` of each sample.
-
-    ``errors`` is (N, d) (or (d,) for one sample), ``covariances`` (N, d, d) (or (d, d)).
-    Solved with a Cholesky factor (a covariance must be symmetric positive definite).
-    """
-    e = np.asarray(errors, dtype=float)
-    P = np.asarray(covariances, dtype=float)
-    single = e.ndim == 1
-    if single:
-        e, P = e[None, :], P[None, :, :]
-    if e.ndim != 2 or P.shape != (e.shape[0], e.shape[1], e.shape[1]):
-        raise ValueError(f"nees needs errors (N, d) and covariances (N, d, d); got {e.shape} and {P.shape}")
-    try:
-        L = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        raise ValueError("nees: a covariance is not positive definite") from None
-    # P = L L^T, so e^T P^-1 e = |L^-1 e|^2.
-    w = np.linalg.solve(L, e[:, :, None])[:, :, 0]
-    out = np.sum(w * w, axis=1)
-    return out[0:1] if single else out
-
-
 def average_nees(nees_values: np.ndarray, axis: int | None = 0) -> np.ndarray | float:
     """Average NEES :math:`\\bar\\epsilon`: the mean over runs (``axis=0`` of an (M, N) array
     gives one value per time step) or over everything (``axis=None``). NaNs are not allowed."""
@@ -213,40 +177,6 @@ def average_nees(nees_values: np.ndarray, axis: int | None = 0) -> np.ndarray | 
         raise ValueError("average_nees: NEES values must be finite")
     mean = np.mean(arr, axis=axis)
     return float(mean) if np.ndim(mean) == 0 else mean
-
-
-def effective_sample_size(values: np.ndarray) -> float:
-    """Effective number of independent samples in a correlated series: ``N / tau`` (module docstring), in ``[1, N]``."""
-    x = np.asarray(values, dtype=float).ravel()
-    n = x.size
-    if n == 0 or not np.all(np.isfinite(x)):
-        raise ValueError("effective_sample_size needs a non-empty finite series")
-    x = x - x.mean()
-    var = float(np.dot(x, x))
-    if n < 3 or var <= 0.0:
-        return float(n)
-    f = np.fft.rfft(x, 2 * n)
-    rho = np.fft.irfft(f * np.conj(f))[:n] / var
-    nonpositive = np.flatnonzero(rho[1:] <= 0.0)
-    last = int(nonpositive[0]) if nonpositive.size else n - 1
-    tau = 1.0 + 2.0 * float(np.sum(rho[1 : last + 1]))
-    return float(min(n, max(1.0, n / max(tau, 1.0))))
-
-
-def nees_band(dof: int, n_averaged: float = 1, probability: float = 0.95) -> tuple[float, float]:
-    """Two-sided ``probability`` band of the average of ``n_averaged`` NEES values of ``dof`` dimensions.
-
-    :math:`[\\chi^2_{nd}((1-P)/2),\\ \\chi^2_{nd}((1+P)/2)] / n` (module docstring); ``n_averaged`` may be
-    an effective (non-integer) sample size.
-    """
-    if dof < 1 or n_averaged < 1:
-        raise ValueError(f"nees_band needs dof >= 1 and n_averaged >= 1; got dof={dof}, n_averaged={n_averaged}")
-    if not 0.0 < probability < 1.0:
-        raise ValueError(f"probability must be in (0, 1); got {probability}")
-    k = dof * n_averaged
-    lo = float(stats.chi2.ppf((1.0 - probability) / 2.0, k)) / n_averaged
-    hi = float(stats.chi2.ppf((1.0 + probability) / 2.0, k)) / n_averaged
-    return lo, hi
 
 
 def fraction_in_band(values: np.ndarray, band: tuple[float, float]) -> float:

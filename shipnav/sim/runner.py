@@ -24,7 +24,7 @@ from shipnav.config import Scenario
 from shipnav.control.mission import Mission
 from shipnav.estimation.base import create_estimator
 from shipnav.frames import GRAVITY_MPS2, Datum, geodetic_to_enu, relative_position_bfi
-from shipnav.metrics_core import rms_by_phase
+from shipnav.metrics_core import nees_summary, rms_by_phase
 from shipnav.records import (
     AttitudeCommand,
     GpsFix,
@@ -213,7 +213,7 @@ def run_mission(
         sim_time_s=t_ns / NS,
         wall_time_s=time.perf_counter() - wall0,
         first_tag_s=first_tag_s,
-        extra={"switch_transient": transient.summary()},
+        extra={"switch_transient": transient.summary(), "nees": rms.nees()},
     )
 
 
@@ -264,6 +264,10 @@ class _PhaseSamples:
     def __init__(self) -> None:
         self.phase: list[str] = []
         self.values: list[tuple[float, float, float]] = []
+        self.rel_errors: list[np.ndarray] = []  # where the relative estimate is valid
+        self.rel_covs: list[np.ndarray] = []
+        self.quad_errors: list[np.ndarray] = []
+        self.quad_covs: list[np.ndarray] = []
 
     def add(
         self, phase: Phase, nav: NavEstimate, quad: QuadTruth, ship: ShipTruth, gps_quad: np.ndarray | None, gps_ship: np.ndarray | None
@@ -272,6 +276,10 @@ class _PhaseSamples:
         estimate = gps = tracking = math.nan
         if nav.relative_valid:
             estimate = float(np.hypot(*(nav.p_Qp_M[:2] - true_rel[:2])))
+            self.rel_errors.append(nav.p_Qp_M - true_rel)
+            self.rel_covs.append(nav.cov_relative[:3, :3])
+        self.quad_errors.append(nav.p_E_Q - quad.T_E_Q.p)
+        self.quad_covs.append(nav.cov_quad[:3, :3])
         if gps_quad is not None and gps_ship is not None:
             d_gps = gps_ship[:2] - gps_quad[:2]
             d_true = ship.T_E_M.p[:2] - quad.T_E_Q.p[:2]
@@ -280,6 +288,17 @@ class _PhaseSamples:
             tracking = float(np.hypot(*true_rel[:2]))
         self.phase.append(phase.value)
         self.values.append((estimate, gps, tracking))
+
+    def nees(self) -> dict[str, dict[str, Any]]:
+        """The run's NEES of the relative position (where valid) and of the quadrotor position
+        (:func:`~shipnav.metrics_core.nees_summary`, the figures ``shipnav compare`` reports for a log)."""
+
+        def one(errors: list[np.ndarray], covs: list[np.ndarray]) -> dict[str, Any]:
+            e = np.array(errors, dtype=float).reshape(-1, 3)
+            P = np.array(covs, dtype=float).reshape(-1, 3, 3)
+            return {k: v for k, v in nees_summary(e, P).items() if k not in ("values", "keep")}
+
+        return {"relative_position": one(self.rel_errors, self.rel_covs), "quad_position": one(self.quad_errors, self.quad_covs)}
 
     def table(self) -> dict[str, dict[str, float | None]]:
         """``{phase: {metric: rms}}`` (:func:`~shipnav.metrics_core.rms_by_phase`) in mission order, phases without a value left out."""

@@ -177,3 +177,24 @@ def test_nees_refuses_bad_input() -> None:
         average_nees(np.array([1.0, np.nan]))
     with pytest.raises(ValueError, match="dof"):
         nees_band(0, 10)
+
+
+def test_nees_summary_skips_missing_samples_and_pooling_weights_runs_by_their_samples() -> None:
+    from shipnav.metrics_core import nees_summary, pool_nees
+
+    rng = np.random.default_rng(4)
+    P = np.diag([0.04, 0.09, 0.01])
+    e = rng.multivariate_normal(np.zeros(3), P, size=2000)
+    e[::10] = np.nan  # ticks without an estimate
+    covs = np.broadcast_to(P, (2000, 3, 3)).copy()
+    covs[5] = 0.0  # a degenerate covariance is left out, not an error
+    one = nees_summary(e, covs)
+    assert one["n"] == 2000 - 200 - 1
+    assert one["in_effective_band"] and abs(one["mean"] - 3.0) < 0.25
+    over = nees_summary(2.0 * e, covs)  # errors twice what the covariance says: NEES about 12
+    assert not over["in_effective_band"] and over["mean"] > 10.0
+    strip = ("values", "keep")
+    pooled = pool_nees([{k: v for k, v in r.items() if k not in strip} for r in (one, over, {"n": 0})])
+    assert pooled["runs"] == 2 and pooled["runs_in_effective_band"] == 1
+    assert pooled["mean"] == pytest.approx((one["mean"] + over["mean"]) / 2.0)
+    assert pool_nees([])["mean"] is None

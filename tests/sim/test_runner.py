@@ -34,6 +34,9 @@ def test_ekf_mission_summary_and_bfi_beats_gps():
     track = s["rms"]["track"]
     # the paper's point: the tag-based BFI estimate is centimetres-to-decimetres, GPS-only is metres
     assert track["relative_estimate_m"] < 0.5 < 2.0 < track["relative_gps_m"]
+    # the closed loop's own consistency figure: the relative NEES inside [0.5, 2] x its 3 dof
+    rel = s["nees"]["relative_position"]
+    assert rel["n"] > 100 and 1.5 <= rel["mean"] <= 6.0, rel
 
 
 @pytest.mark.slow

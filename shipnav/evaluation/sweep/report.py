@@ -18,6 +18,7 @@ from shipnav.evaluation.atomic import replacing, write_text_atomic
 from shipnav.evaluation.metrics import aggregate_phase_rms, mean_interval, paired_difference_interval, percentiles, wilson_interval
 from shipnav.evaluation.sweep.plan import SweepPlan, json_value, spec_json
 from shipnav.evaluation.sweep.results import RESULTS_FILE, SUCCESS_PNG, SUMMARY_JSON, SUMMARY_MD
+from shipnav.metrics_core import pool_nees
 from shipnav.overrides import canonical
 
 __all__ = ["plot_success_rate", "summarize", "summary_markdown", "write_summary"]
@@ -84,6 +85,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
                         "settled": len(settled),
                         "settling_s": percentiles(settled),
                     },
+                    "nees": {key: pool_nees([(r.get("nees") or {}).get(key) or {} for r in ok]) for key in NEES_KEYS},
                     "wall_time_s_mean": (sum(r["wall_time_s"] for r in ok) / n) if n else None,
                     "realtime_factor_cpu": (sim_s / cpu_s) if cpu_s > 0 else None,
                     "realtime_factor_wall_mean": (sum(r["sim_time_s"] / r["wall_time_s"] for r in ok if r.get("wall_time_s")) / n)
@@ -96,6 +98,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
 
 
 STAGE_C = ("track", "descend")  # the phases under relative control: the paper's stage C
+NEES_KEYS = ("relative_position", "quad_position")  # the run summary's ``nees`` entries
 
 
 def _paired(plan: SweepPlan, by_seed: dict[tuple[str, str], dict[int, dict[str, Any]]]) -> list[dict[str, Any]]:
@@ -148,6 +151,12 @@ def _f(value: float | None, fmt: str = ".2f") -> str:
     return "-" if value is None else format(value, fmt)
 
 
+def _nees_cell(group: dict[str, Any]) -> str:
+    """The pooled mean NEES of the relative and the quadrotor position, ``-`` where a run has none."""
+    nees = group.get("nees") or {}
+    return " / ".join(_f((nees.get(k) or {}).get("mean")) for k in NEES_KEYS)
+
+
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The summary as markdown: a success/touchdown table and a per-phase RMS table."""
     sweep = summary["sweep"]
@@ -192,8 +201,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "tracking-error peak and settling below 0.5 m; speed: simulated seconds per CPU second.",
         "",
         "| estimator | condition | stage-C relative estimate | stage-C relative GPS | stage-C tracking "
-        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | x real time (CPU) |",
-        "| --- | --- | --- | --- | --- | --- | --- | ---: |",
+        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | NEES relative / quadrotor (3 dof) | x real time (CPU) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | ---: |",
     ]
     for g in summary["groups"]:
         sc, st = g.get("rms_stage_c") or {}, g.get("switch_transient") or {}
@@ -201,7 +210,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         peak, settle = st.get("peak_m") or {}, st.get("settling_s") or {}
         lines.append(
             f"| {g['estimator']} | {g['condition_id']} | {' | '.join(cells)} | {_f(peak.get('p50'))} / {_f(peak.get('p95'))} "
-            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_f(g.get('realtime_factor_cpu'), '.1f')} |"
+            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_nees_cell(g)} "
+            f"| {_f(g.get('realtime_factor_cpu'), '.1f')} |"
         )
     if summary.get("paired"):
         lines += [
