@@ -19,12 +19,12 @@ import argparse
 import dataclasses
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 import shipnav.sim.world as world_module
-from shipnav.evaluation.metrics import wilson_interval
+from shipnav.evaluation.metrics import aggregate_phase_rms, percentiles, wilson_interval
+from shipnav.evaluation.workers import run_pool
 from shipnav.io.scenario import load_scenario
 from shipnav.sim.camera_stream import RenderedCamera
 from shipnav.sim.runner import run_mission
@@ -59,8 +59,9 @@ def one(job: tuple[str, str, str, int, float | None]) -> dict:
 
 
 def phase_rms(results: list[dict], key: str, phases: tuple[str, ...] = ("track", "descend")) -> float:
-    vals = [r["rms"][p][key] for r in results for p in phases if p in r["rms"] and r["rms"][p][key] is not None]
-    return float(np.sqrt(np.mean(np.square(vals)))) if vals else math.nan
+    """Stage-C RMS pooled over runs and phases, as the sweep pools it (aggregate_phase_rms)."""
+    pooled = aggregate_phase_rms({"stage_c": r["rms"].get(p) or {}} for r in results for p in phases).get("stage_c", {}).get(key)
+    return math.nan if pooled is None or pooled.pooled is None else pooled.pooled
 
 
 def main() -> None:
@@ -73,8 +74,7 @@ def main() -> None:
     args = ap.parse_args()
     jobs = [(args.scenario, args.estimator, mode, seed, args.latency) for mode in MODES for seed in range(args.seeds)]
     wall0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(one, jobs))
+    results = sorted(run_pool(one, jobs, args.workers), key=lambda r: (r["mode"], r["seed"]))  # the sweep's pool
     wall = time.perf_counter() - wall0
     by_mode = {m: [r for r in results if r["mode"] == m] for m in MODES}
     latency = load_scenario(args.scenario).tag.latency_s if args.latency is None else args.latency
@@ -94,11 +94,11 @@ def main() -> None:
         outcomes = [r["outcome"] for r in rs]
         landed = outcomes.count("landed")
         lo, hi = wilson_interval(landed, len(rs))
-        err = np.array([r["touchdown"]["horizontal_error_m"] for r in rs if r["landed"]])
+        err = percentiles(r["touchdown"]["horizontal_error_m"] for r in rs if r["landed"])
         print(f"{m}: landed {landed}/{len(rs)} = {landed / len(rs):.0%} (Wilson 95% {lo:.0%}-{hi:.0%}); "
               + ", ".join(f"{o} {outcomes.count(o)}" for o in sorted(set(outcomes))))  # fmt: skip
-        if len(err):
-            print(f"  touchdown horizontal error median {np.median(err):.3f} m, p95 {np.percentile(err, 95):.3f} m")
+        if err["p50"] is not None:
+            print(f"  touchdown horizontal error median {err['p50']:.3f} m, p95 {err['p95']:.3f} m")
         print(f"  stage-C RMS relative estimate {phase_rms(rs, 'relative_estimate_m'):.3f} m, tracking {phase_rms(rs, 'tracking_m'):.3f} m")
         first = [r["first_tag_s"] for r in rs if r["first_tag_s"] is not None]
         if first:

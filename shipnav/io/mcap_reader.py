@@ -22,8 +22,8 @@ from rosbags.typesys.store import Typestore
 from shipnav.errors import LogError
 from shipnav.io.log_source import TopicInfo
 from shipnav.io.mcap_scan import McapFile, first_line
-from shipnav.io.real_sensors import RecordAssembler, reading_plan, static_rotations
-from shipnav.io.ros_convert import decode_imu_cdr, resolve_roles
+from shipnav.io.real_sensors import RecordAssembler
+from shipnav.io.ros_convert import decode_imu_cdr
 from shipnav.io.ros_types import schema_text, types_from_definition
 from shipnav.records import Record
 
@@ -189,23 +189,20 @@ class LogReader:
         those topic names. Derived views (``/tf``, ``/estimate/quad``...) are not read.
         """
         present = {n: t.msgtype for n, t in self.topics().items()}
-        by_topic = resolve_roles(present, topics, topic_map, str(self.path))
-        att_topic, read_tf = reading_plan(present, by_topic, topic_map)
-        rotations = static_rotations(m for _, _, _, _, m in self.messages(["/tf_static"])) if read_tf else {}
-        assembler = RecordAssembler(rotations, imu_rotation)
+        assembler = RecordAssembler.for_log(
+            present, topics, topic_map, imu_rotation, str(self.path), lambda: (m for *_, m in self.messages(["/tf_static"]))
+        )
         self.dropped = assembler.dropped
-        wanted = set(by_topic) | ({att_topic} if att_topic else set())
-        for topic, msgtype, log_ns, pub_ns, data, store in self._raw(wanted):
-            if msgtype == _IMU and topic != att_topic and _standard(store, _IMU) and (fast := decode_imu_cdr(data)) is not None:
+        for topic, msgtype, log_ns, pub_ns, data, store in self._raw(assembler.topics):
+            if (
+                msgtype == _IMU
+                and topic != assembler.attitude_topic
+                and _standard(store, _IMU)
+                and (fast := decode_imu_cdr(data)) is not None
+            ):  # the simulator's IMU stream, decoded without deserialising
                 record = assembler.take("imu", topic, fast, _imu_frame(data))
-                if record is not None:
-                    yield record
-                continue
-            msg = self._deserialize(store, data, msgtype, topic, log_ns)
-            if topic == att_topic:
-                assembler.attitude(msgtype, msg)
-                continue
-            record = assembler.decode(by_topic[topic], topic, msgtype, msg, log_ns, pub_ns, str(self.path))
+            else:
+                record = assembler.message(topic, msgtype, self._deserialize(store, data, msgtype, topic, log_ns), log_ns, pub_ns)
             if record is not None:
                 yield record
 

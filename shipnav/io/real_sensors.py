@@ -20,6 +20,7 @@ expose as ``dropped`` and ``shipnav estimate`` writes as events.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 from shipnav.io.ros_convert import FRAME_BASE, attitude_of
 from shipnav.records import NS_PER_S, GpsFix, ImuSample, Record
 
-__all__ = ["RecordAssembler", "imu_rotation_from_rpy_deg", "reading_plan", "static_rotations"]
+__all__ = ["RecordAssembler", "imu_rotation_from_rpy_deg"]
 
 _GAP_NS = {"imu": NS_PER_S // 2}
 _GAP_DEFAULT_NS = 5 * NS_PER_S
@@ -80,9 +81,47 @@ class RecordAssembler:
         self.rotations = imu_rotations or {}
         self.imu_rotation = imu_rotation  # R_base_imu from a setting: used for every IMU sample, before /tf_static
         self.dropped: dict[str, int] = {}
+        self.by_topic: dict[str, str] = {}  # topic -> role, set by for_log
+        self.attitude_topic: str | None = None
+        self.where = ""
         self._attitude: np.ndarray | None = None
         self._last: dict[str, int] = {}
         self._newest = -(2**62)
+
+    @classmethod
+    def for_log(
+        cls,
+        present: dict[str, str],
+        topics: Iterable[str] | None,
+        topic_map: dict[str, str] | None,
+        imu_rotation: np.ndarray | None,
+        where: str,
+        tf_static: Callable[[], Iterable[Any]],
+    ) -> RecordAssembler:
+        """The assembler of one read of a ROS log with topics ``present`` (name -> type): the roles
+        resolved (:func:`~shipnav.io.ros_convert.resolve_roles`), the attitude topic to read beside
+        the IMU, and the IMU rotations of ``/tf_static`` (``tf_static()`` yields its messages; called
+        only when the log has one and an IMU is read). Read the messages of :attr:`topics` and pass
+        each to :meth:`message`."""
+        from shipnav.io.ros_convert import resolve_roles
+
+        by_topic = resolve_roles(present, topics, topic_map, where)
+        att_topic, read_tf = reading_plan(present, by_topic, topic_map)
+        self = cls(static_rotations(tf_static()) if read_tf else {}, imu_rotation)
+        self.by_topic, self.attitude_topic, self.where = by_topic, att_topic, where
+        return self
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics to read: those of a role and the attitude topic."""
+        return [*self.by_topic, *([self.attitude_topic] if self.attitude_topic else [])]
+
+    def message(self, topic: str, msgtype: str, msg: Any, log_ns: int, pub_ns: int) -> Record | None:
+        """One deserialised message of :attr:`topics`: its record, or None (an attitude held for the IMU, or dropped and counted)."""
+        if topic == self.attitude_topic:
+            self.attitude(msgtype, msg)
+            return None
+        return self.decode(self.by_topic[topic], topic, msgtype, msg, log_ns, pub_ns, self.where)
 
     def _count(self, reason: str) -> None:
         self.dropped[reason] = self.dropped.get(reason, 0) + 1

@@ -22,8 +22,7 @@ from rosbags.typesys import Stores, get_typestore
 from shipnav.errors import LogError
 from shipnav.io.log_source import TopicInfo
 from shipnav.io.mcap_scan import first_line
-from shipnav.io.real_sensors import RecordAssembler, reading_plan, static_rotations
-from shipnav.io.ros_convert import resolve_roles
+from shipnav.io.real_sensors import RecordAssembler
 from shipnav.io.ros_types import types_from_definition
 from shipnav.records import Record
 
@@ -168,15 +167,11 @@ class RosbagReader:
     ) -> Iterator[Record]:
         """Records from the topics shipnav knows, in log-time order (roles and ``topic_map``: :class:`~shipnav.io.log_source.LogSource`)."""
         present = {c.topic: c.msgtype for c in self._connections}
-        by_topic = resolve_roles(present, topics, topic_map, str(self.path))
-        att_topic, read_tf = reading_plan(present, by_topic, topic_map)
-        rotations = static_rotations(m for _, _, _, _, m in self.messages(["/tf_static"])) if read_tf else {}
-        assembler = RecordAssembler(rotations, imu_rotation)
+        assembler = RecordAssembler.for_log(
+            present, topics, topic_map, imu_rotation, str(self.path), lambda: (m for *_, m in self.messages(["/tf_static"]))
+        )
         self.dropped = assembler.dropped
-        for topic, msgtype, log_ns, pub_ns, msg in self.messages([*by_topic, *([att_topic] if att_topic else [])]):
-            if topic == att_topic:
-                assembler.attitude(msgtype, msg)
-                continue
-            record = assembler.decode(by_topic[topic], topic, msgtype, msg, log_ns, pub_ns, str(self.path))
+        for topic, msgtype, log_ns, pub_ns, msg in self.messages(assembler.topics):
+            record = assembler.message(topic, msgtype, msg, log_ns, pub_ns)
             if record is not None:
                 yield record
