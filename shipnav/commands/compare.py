@@ -49,6 +49,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from shipnav.commands._outputs import owned
     from shipnav.errors import UsageError
     from shipnav.evaluation.compare import compare_logs
     from shipnav.evaluation.sweep import parse_estimators
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     estimators = parse_estimators(args.estimators)
     try:
-        with signals_stop():
+        with signals_stop(), owned([args.out]):
             result = compare_logs(
                 args.logs,
                 estimators,

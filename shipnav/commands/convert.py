@@ -29,11 +29,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from shipnav.commands._outputs import owned
     from shipnav.io.convert import convert_log
     from shipnav.io.topic_maps import topic_map_from
 
     topic_map = topic_map_from(args.topic_map, args.topic)
-    result = convert_log(args.log, args.output, topic_map=topic_map, force=args.force, allow_damaged=args.allow_damaged)
+    with owned([Path(args.output)]):  # a second run onto this name is refused until this one is done
+        result = convert_log(args.log, args.output, topic_map=topic_map, force=args.force, allow_damaged=args.allow_damaged)
     print_status("convert", result.status.lines())
     for topic, why in result.skipped.items():
         if topic not in result.status.skipped_topics:

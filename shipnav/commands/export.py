@@ -38,7 +38,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import math
 
-    from shipnav.commands._outputs import check_folder
+    from shipnav.commands._outputs import check_folder, owned
     from shipnav.errors import UsageError
     from shipnav.evaluation.export import DEFAULT_TOPICS, REFERENCE_STEM, export_tum
     from shipnav.io.reference import locate_reference
@@ -51,9 +51,10 @@ def run(args: argparse.Namespace) -> int:
     check_folder(args.tum, names=[f"{stem}.tum" for stem in stems], option="--tum")  # existing files: export_tum (--force)
     if args.log.resolve().parent == args.tum.resolve() and args.log.stem in stems and args.log.suffix == ".tum":
         raise UsageError(f"{args.log}: is the input and one of the outputs in {args.tum}; the input is never modified")
-    result = export_tum(
-        args.log, args.tum, force=args.force, max_diff_s=args.max_diff, allow_damaged=args.allow_damaged, reference=args.reference
-    )
+    with owned([args.tum]):
+        result = export_tum(
+            args.log, args.tum, force=args.force, max_diff_s=args.max_diff, allow_damaged=args.allow_damaged, reference=args.reference
+        )
     if result.status is not None:
         print_status("export", result.status.lines())
     for topic in result.missing:

@@ -17,7 +17,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from shipnav.commands._outputs import check_folder
+    from shipnav.commands._outputs import check_folder, owned
     from shipnav.evaluation.plots import write_paper_figures
     from shipnav.evaluation.series import load_series
 
@@ -30,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
     series = load_series(args.log, allow_damaged=args.allow_damaged)
     if series.extra.get("input_complete") == "false":
         print_status("plot", [f"damaged log: {series.extra.get('input_problems')}; used {series.extra.get('input_read_s')} s of log"])
-    result = write_paper_figures(series, args.out)
+    with owned([args.out]):
+        result = write_paper_figures(series, args.out)
     for path in result.files:
         print(path)
     if result.table_markdown:

@@ -181,3 +181,22 @@ def test_a_run_holding_the_name_refuses_a_second_estimate(small_log, tmp_path, c
         assert not out.exists()
     assert os.listdir(tmp_path) == []
     assert main(["estimate", str(small_log), "-e", "ekf", "-o", str(out), "--no-progress"]) == 0
+
+
+def test_a_run_holding_the_name_refuses_convert_export_plot_and_compare(small_log, tmp_path, capsys) -> None:
+    """Every command that writes an output takes the same lock: a second run onto a held name is refused, nothing written."""
+    from shipnav.commands._outputs import owned
+
+    work = tmp_path / "w"
+    work.mkdir()
+    cases = [
+        (work / "c.mcap", ["convert", str(small_log), "-o", str(work / "c.mcap")]),
+        (work / "tum", ["export", str(small_log), "--tum", str(work / "tum")]),
+        (work / "fig", ["plot", str(small_log), "-o", str(work / "fig")]),
+        (work / "cmp", ["compare", str(small_log), "--estimators", "ekf", "--out", str(work / "cmp"), "--no-plots"]),
+    ]
+    for out, argv in cases:
+        with owned([out]):
+            assert main(argv) == 2, argv
+            _one_line_error(capsys, f"another run (pid {os.getpid()})")
+        assert os.listdir(work) == [], argv
