@@ -66,7 +66,9 @@ def schema_typestore(path: Path, schemas: tuple[tuple[str, str, bytes], ...]) ->
 
 
 def bag_files(path: Path) -> list[Path]:
-    """The MCAP files of a rosbag2 directory: ``metadata.yaml``'s ``relative_file_paths``, else every ``*.mcap``."""
+    """The MCAP files of a rosbag2 directory: ``metadata.yaml``'s ``relative_file_paths``; without it, the
+    directory's one ``.mcap`` file or the parts of one split bag named as rosbag2 names them
+    (``DIR_0.mcap``, ``DIR_1.mcap``...); a directory of unrelated logs is refused, not merged."""
     meta = path / "metadata.yaml"
     if meta.is_file():
         from ruamel.yaml import YAML, YAMLError
@@ -84,7 +86,13 @@ def bag_files(path: Path) -> list[Path]:
     files = sorted(path.glob("*.mcap"))
     if not files:
         raise LogError(f"{path}: directory holds no .mcap files")
-    return files
+    split = [path / f"{path.name}_{i}.mcap" for i in range(len(files))]  # rosbag2's names for the parts of one bag
+    if len(files) > 1 and sorted(files) != sorted(split):
+        raise LogError(
+            f"{path}: directory holds {len(files)} .mcap files ({files[0].name}, {files[1].name}, ...) and no metadata.yaml, "
+            f"and they are not the parts of one bag ({path.name}_0.mcap, {path.name}_1.mcap, ...): give one file"
+        )
+    return sorted(files, key=lambda f: split.index(f)) if len(files) > 1 else files
 
 
 class LogReader:

@@ -546,3 +546,23 @@ def test_shared_sample_bags_list_their_topics_and_counts(shared_ros2: Path) -> N
         texts = [m.data for _, _, _, _, m in reader.messages(["AAA"])]
     assert len(stamps) == 6074 and stamps == sorted(stamps)
     assert len(texts) == 804 and all(t.startswith("Hello, world!") for t in texts)
+
+
+def test_a_directory_without_metadata_is_one_file_or_the_parts_of_one_split_bag(tmp_path: Path) -> None:
+    """Without metadata.yaml a folder is read as a bag only when its files are named as rosbag2 names
+    the parts of one (``DIR_0.mcap``, ``DIR_1.mcap``...); a folder of unrelated logs is refused, not merged."""
+    (single := tmp_path / "single").mkdir()
+    _mcap(single / "anything.mcap")
+    with LogReader(single) as one:
+        assert len(list(one.messages())) == 1
+    (split := tmp_path / "bag").mkdir()
+    for i in range(12):  # bag_10 and bag_11 come after bag_9, not after bag_1
+        _mcap(split / f"bag_{i}.mcap")
+    with LogReader(split) as parts:
+        assert [f.name for f in parts.paths] == [f"bag_{i}.mcap" for i in range(12)]
+    (runs := tmp_path / "runs").mkdir()
+    _mcap(runs / "seed0.mcap")
+    _mcap(runs / "seed1.mcap")
+    with pytest.raises(LogError, match=r"runs: directory holds 2 .mcap files \(seed0.mcap, seed1.mcap, ...\) and no metadata.yaml") as info:
+        LogReader(runs)
+    assert "\n" not in str(info.value)
