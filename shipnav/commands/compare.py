@@ -17,6 +17,7 @@ import os
 import sys
 from pathlib import Path
 
+from shipnav.commands._inputs import add_belief_file, add_log_inputs
 from shipnav.commands.info import add_allow_damaged, print_status
 
 __all__ = ["add_parser", "run"]
@@ -24,7 +25,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("compare", help="run several estimators over the same logs; metrics, table and plots", description=__doc__)
-    p.add_argument("logs", nargs="+", metavar="LOG", help="shipnav MCAP logs (with truth for the error metrics)")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="logs (any that info reads; with truth, or a --reference, for the error metrics)")
     p.add_argument("--estimators", "-e", default="ekf,fgo,fgo-batch", metavar="A,B,...", help="estimators (default ekf,fgo,fgo-batch)")
     p.add_argument("--out", "-o", type=Path, required=True, metavar="DIR", help="output directory")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes, one log each (default 2)")
@@ -36,6 +37,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="measure the quadrotor against this track of each log where there is no truth: ekf2 (PX4's EKF2, "
         "vehicle_local_position), vehicle_global_position, or a ROS log's nav_msgs/Odometry topic",
     )
+    add_log_inputs(p)
+    add_belief_file(p)
     add_allow_damaged(p)
     p.add_argument("--force", action="store_true", help="replace an existing, non-empty DIR (nothing of the old DIR is kept)")
     p.add_argument(
@@ -49,6 +52,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from shipnav.commands._inputs import belief_file, imu_rotation, topic_map
     from shipnav.commands._outputs import owned
     from shipnav.errors import UsageError
     from shipnav.evaluation.compare import compare_logs
@@ -68,10 +72,12 @@ def run(args: argparse.Namespace) -> int:
                 workers=args.workers,
                 rate_hz=args.rate,
                 plots=not args.no_plots,
-                overrides=parse_overrides(args.set),
+                overrides=(*belief_file(args.config), *parse_overrides(args.set)),
                 replace=args.force,
                 allow_damaged=args.allow_damaged,
                 reference=args.reference,
+                topic_map=topic_map(args),
+                imu_rotation=imu_rotation(args),
             )
     except Terminated:
         print(f"shipnav compare: stopped by SIGTERM; {args.out} is as it was before this run", file=sys.stderr)

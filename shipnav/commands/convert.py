@@ -4,7 +4,8 @@ LOG is anything ``shipnav info`` reads: a ROS 1 bag, a rosbag2 directory (sqlite
 MCAP file or a PX4 ULog. Every readable message is copied (standard types as ROS 2 definitions,
 others with the log's own), and the roles a topic map names (``--topic-map mavros|px4-dds|FILE``,
 ``--topic ROLE=/topic``) are also written on shipnav's topics with standard types
-(``/imu/data``, ``/gps/fix``...). A PX4 ULog is written as its records. LOG is never modified.
+(``/imu/data``, ``/gps/fix``...), the IMU rotated into ``base_link`` by ``/tf_static`` or
+``--imu-rpy-deg``. A PX4 ULog is written as its records. LOG is never modified.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from shipnav.commands.info import TOPIC_MAP_HELP, add_allow_damaged, print_status
+from shipnav.commands._inputs import add_log_inputs, imu_rotation, topic_map
+from shipnav.commands.info import add_allow_damaged, print_status
 
 __all__ = ["add_parser", "run"]
 
@@ -21,8 +23,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("convert", help="write any readable log as a ROS 2 MCAP", description=__doc__)
     p.add_argument("log", metavar="LOG", help="a ROS 1 .bag, a rosbag2 directory, an .mcap file or a PX4 .ulg")
     p.add_argument("-o", "--output", required=True, metavar="OUT.mcap", help="the ROS 2 MCAP to write")
-    p.add_argument("--topic-map", metavar="NAME|FILE", help=TOPIC_MAP_HELP)
-    p.add_argument("--topic", action="append", default=[], metavar="ROLE=TOPIC", help="map a role to a topic (repeatable)")
+    add_log_inputs(p)
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
     add_allow_damaged(p)
     p.set_defaults(func=run)
@@ -33,11 +34,12 @@ def run(args: argparse.Namespace) -> int:
 
     from shipnav.commands._outputs import owned
     from shipnav.io.convert import convert_log
-    from shipnav.io.topic_maps import topic_map_from
 
-    topic_map = topic_map_from(args.topic_map, args.topic)
+    roles, rotation = topic_map(args), imu_rotation(args)
     with owned([Path(args.output)]):  # a second run onto this name is refused until this one is done
-        result = convert_log(args.log, args.output, topic_map=topic_map, force=args.force, allow_damaged=args.allow_damaged)
+        result = convert_log(
+            args.log, args.output, topic_map=roles, imu_rotation=rotation, force=args.force, allow_damaged=args.allow_damaged
+        )
     print_status("convert", result.status.lines())
     for topic, why in result.skipped.items():
         if topic not in result.status.skipped_topics:

@@ -14,16 +14,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
-import tomllib
 from pathlib import Path
 
-from shipnav.beliefs import belief_assignments
+from shipnav.commands._inputs import add_belief_file, add_log_inputs, belief_file, imu_rotation, topic_map
 from shipnav.commands._outputs import check_file, owned
-from shipnav.commands.info import TOPIC_MAP_HELP, add_allow_damaged
-from shipnav.errors import ConfigError, ShipnavError, UsageError
+from shipnav.commands.info import add_allow_damaged
+from shipnav.errors import ShipnavError, UsageError
 from shipnav.evaluation.offline import OfflineResult, run_estimator_over_log
-from shipnav.io.real_sensors import imu_rotation_from_rpy_deg
-from shipnav.io.topic_maps import topic_map_from
 from shipnav.overrides import parse_overrides
 
 __all__ = ["add_parser", "format_result", "run"]
@@ -42,19 +39,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="override a scenario key on top of --scenario or the recorded one, e.g. estimator.fgo.lag_s=3.0 (TOML value; repeatable)",
     )
-    parser.add_argument(
-        "--config",
-        metavar="FILE",
-        help="the estimator's beliefs from a TOML file of belief sections only ([vehicle], [estimator.*], [mission], "
-        "[control], [camera], [datum]; docs/beliefs.md), on top of --scenario or the recorded one; a world section is an error",
-    )
-    parser.add_argument("--topic", action="append", default=[], metavar="ROLE=TOPIC", help="map a role to a topic (repeatable)")
-    parser.add_argument("--topic-map", metavar="NAME|FILE", help=TOPIC_MAP_HELP)
-    parser.add_argument(
-        "--imu-rpy-deg",
-        metavar="R,P,Y",
-        help="the IMU's mounting in base_link (roll, pitch, yaw in deg, as /tf_static's base_link -> imu) for a ROS log without /tf_static",
-    )
+    add_belief_file(parser)
+    add_log_inputs(parser)
     parser.add_argument("--rate", type=float, default=20.0, metavar="HZ", help="estimate output rate (default 20)")
     parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
     parser.add_argument(
@@ -63,23 +49,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_allow_damaged(parser)
     parser.set_defaults(func=run)
-
-
-def _topic_map(args: argparse.Namespace) -> dict[str, str]:
-    return topic_map_from(args.topic_map, args.topic)
-
-
-def _belief_file(path: str | None) -> tuple[tuple[str, object], ...]:
-    """The assignments of the ``--config`` belief file (none without one)."""
-    if path is None:
-        return ()
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from None
-    return belief_assignments(data, path)
 
 
 def format_result(r: OfflineResult) -> str:
@@ -120,12 +89,11 @@ def run(args: argparse.Namespace) -> int:
     if args.config and Path(args.config).is_file() and output.exists() and output.resolve() == Path(args.config).resolve():
         raise UsageError(f"{output}: is the --config file; the input is never modified")
     _check_estimator(args.estimator)
-    topic_map = _topic_map(args)
-    overrides = (*_belief_file(args.config), *parse_overrides(args.set))
+    overrides = (*belief_file(args.config), *parse_overrides(args.set))
     before = _inode(output)
     with owned([output]):
         try:
-            return _run(args, topic_map, overrides)
+            return _run(args, topic_map(args), overrides)
         except ShipnavError:  # a user mistake found during the run: leave nothing that blocks the rerun
             if _inode(output) != before:
                 with contextlib.suppress(OSError):
@@ -133,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
             raise
 
 
-def _run(args: argparse.Namespace, topic_map: dict[str, str], overrides: tuple) -> int:
+def _run(args: argparse.Namespace, roles: dict[str, str], overrides: tuple) -> int:
     bar = None
     progress = None
     if not args.no_progress and sys.stderr.isatty():
@@ -152,8 +120,8 @@ def _run(args: argparse.Namespace, topic_map: dict[str, str], overrides: tuple) 
             args.estimator,
             args.output,
             scenario=args.scenario,
-            topic_map=topic_map,
-            imu_rotation=None if args.imu_rpy_deg is None else imu_rotation_from_rpy_deg(args.imu_rpy_deg),
+            topic_map=roles,
+            imu_rotation=imu_rotation(args),
             rate_hz=args.rate,
             force=args.force,
             progress=progress,

@@ -18,13 +18,11 @@ import sys
 
 from shipnav.errors import UsageError
 from shipnav.io.mcap_log import LogInfo, log_info
-from shipnav.io.topic_maps import preset_names
 from shipnav.io.ulog import UlogInfo, is_ulog, ulog_info
 from shipnav.records import NS_PER_S
 
 __all__ = [
     "ALLOW_DAMAGED_HELP",
-    "TOPIC_MAP_HELP",
     "add_allow_damaged",
     "add_parser",
     "format_info",
@@ -45,8 +43,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_allow_damaged(parser)
     parser.set_defaults(func=run)
 
-
-TOPIC_MAP_HELP = f"a preset ({preset_names()}) or a TOML file of role = '/topic' lines"
 
 ALLOW_DAMAGED_HELP = (
     "use a damaged log (truncated, a corrupt chunk, written by an interrupted run, a .partial) as far as it can be read, "

@@ -346,6 +346,8 @@ def _process_log(
     final_dir: str | None = None,
     allow_damaged: bool = False,
     reference: str | None = None,
+    topic_map: dict[str, str] | None = None,
+    imu_rotation: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """One log: every estimator over it, the metrics of each (a worker's task; returns picklable data).
 
@@ -369,7 +371,7 @@ def _process_log(
     result["facts"] = log_facts(series, recorded.touchdown.leg_height_m if leg_height_m is None else leg_height_m)
     result["facts"]["scenario"] = recorded.scenario.name
     for name in estimators:
-        missing = missing_topics(present, name, log_roles)
+        missing = missing_topics(present, name, {**log_roles, **(topic_map or {})})
         if missing:
             needs = ", ".join(missing)
             result["runs"][name] = {"status": "error", "error": f"{path}: estimator {name} needs topic {needs}, which the log lacks"}
@@ -377,7 +379,15 @@ def _process_log(
         est_path = _estimate_path(out, path, index, name)
         try:
             run = run_estimator_over_log(
-                path, name, est_path, rate_hz=rate_hz, force=True, overrides=overrides, allow_damaged=allow_damaged
+                path,
+                name,
+                est_path,
+                rate_hz=rate_hz,
+                force=True,
+                overrides=overrides,
+                allow_damaged=allow_damaged,
+                topic_map=topic_map,
+                imu_rotation=imu_rotation,
             )
             nav = _read_nav(est_path)
         except ShipnavError as exc:
@@ -550,6 +560,8 @@ def compare_logs(
     replace: bool = False,
     allow_damaged: bool = False,
     reference: str | None = None,
+    topic_map: dict[str, str] | None = None,
+    imu_rotation: np.ndarray | None = None,
 ) -> CompareResult:
     """Run every estimator over every log; write ``metrics.json``, ``metrics.md`` and plots to ``out_dir``.
 
@@ -600,7 +612,20 @@ def compare_logs(
     (staging / "estimates").mkdir(parents=True)
     try:
         args = [
-            (i, str(log), tuple(estimators), str(staging), rate_hz, leg_height_m, tuple(overrides), str(out), allow_damaged, reference)
+            (
+                i,
+                str(log),
+                tuple(estimators),
+                str(staging),
+                rate_hz,
+                leg_height_m,
+                tuple(overrides),
+                str(out),
+                allow_damaged,
+                reference,
+                topic_map,
+                imu_rotation,
+            )
             for i, log in enumerate(logs)
         ]
         results: list[dict[str, Any]] = []

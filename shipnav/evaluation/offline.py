@@ -38,7 +38,7 @@ from shipnav.io.mcap_log import LogWriter
 from shipnav.io.ros_convert import ROLE_TOPICS, ROLE_TYPES
 from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.io.topic_maps import load_topic_map
-from shipnav.io.ulog import UlogReader
+from shipnav.io.ulog import UlogReader, check_imu_rotation
 from shipnav.overrides import apply_override
 from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsSource, GpsVelocity, ImuSample, NavEstimate, TagDetections
 from shipnav.vision.pipeline import Redetector
@@ -67,10 +67,14 @@ class OfflineResult:
 
 
 def _check_topic_map(log_path: Path, topic_map: dict[str, str], present: dict) -> None:
-    """An explicitly mapped role must name a topic of the log with a type of that role: checked before any output is written."""
+    """An explicitly mapped role must name a topic of the log with a type of that role: checked before any output is written.
+    A role a preset names (not in ``topic_map.required``, :class:`~shipnav.io.topic_maps.TopicMap`) may be absent."""
+    required = getattr(topic_map, "required", topic_map)
     for role, topic in topic_map.items():
         if role not in ROLE_TYPES:
             raise LogError(f"topic map: unknown role {role!r}; known roles: {', '.join(ROLE_TOPICS)}")
+        if topic not in present and role not in required:
+            continue
         if topic not in present:
             found = ", ".join(sorted(present)) or "none"
             raise LogError(f"{log_path}: no topic {topic} (mapped to {role}); topics found: {found}")
@@ -172,8 +176,7 @@ def run_estimator_over_log(
         present = reader.topics()
         if isinstance(reader, UlogReader):
             reader.check_topic_map(topic_map or {})
-            if imu_rotation is not None:
-                raise LogError(f"{log_path}: --imu-rpy-deg is for ROS logs; a ULog's IMU is in PX4's body frame")
+            check_imu_rotation(reader, imu_rotation, log_path)
         else:
             _check_topic_map(log_path, topic_map or {}, present)
         if roles["imu"] not in present:

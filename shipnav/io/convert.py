@@ -18,6 +18,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from shipnav.errors import LogError
 from shipnav.io.log_source import ReadStatus, read_status
 from shipnav.io.log_writer import LogWriter
@@ -25,6 +27,7 @@ from shipnav.io.logs import open_log
 from shipnav.io.mcap_scan import first_line
 from shipnav.io.ros_convert import ROLE_TOPICS
 from shipnav.io.ros_types import typestore
+from shipnav.io.ulog import check_imu_rotation
 
 __all__ = ["ConvertResult", "convert_log"]
 
@@ -46,15 +49,18 @@ def convert_log(
     output: str | os.PathLike[str],
     *,
     topic_map: dict[str, str] | None = None,
+    imu_rotation: np.ndarray | None = None,
     force: bool = False,
     allow_damaged: bool = False,
 ) -> ConvertResult:
-    """Write ``log`` as the ROS 2 MCAP ``output`` (see the module docstring)."""
+    """Write ``log`` as the ROS 2 MCAP ``output`` (see the module docstring); ``imu_rotation`` is
+    ``R_base_imu`` of a ROS log's IMU without ``/tf_static`` (:class:`~shipnav.io.real_sensors.RecordAssembler`)."""
     src, out = Path(log), Path(output)
     if out.exists() and src.exists() and out.resolve() == src.resolve():
         raise LogError(f"{out}: is the input log; the input is never modified, choose another output")
     standard = typestore()
     with open_log(src, allow_damaged=allow_damaged) as reader:
+        check_imu_rotation(reader, imu_rotation, src)
         status = read_status(reader)
         result = ConvertResult(out, status, skipped=dict(status.skipped_topics))
         meta = {"input": str(src), "converted_from": reader.format, **status.to_run_metadata()}
@@ -83,7 +89,8 @@ def convert_log(
             roles = dict(topic_map or {}) if messages is not None else None
             moved = None if roles is None else [t for r, t in roles.items() if r in ROLE_TOPICS and t != ROLE_TOPICS[r]]
             if moved is None or moved:
-                for record in reader.records(topics=moved, topic_map=topic_map):
+                rotation = {} if imu_rotation is None else {"imu_rotation": imu_rotation}
+                for record in reader.records(topics=moved, topic_map=topic_map, **rotation):
                     writer.write(record)
                     name = type(record).__name__
                     result.converted[name] = result.converted.get(name, 0) + 1

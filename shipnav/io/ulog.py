@@ -564,6 +564,12 @@ def _body_rates(R: np.ndarray, t_us: np.ndarray) -> np.ndarray:
 # ============================================================================= info
 
 
+def check_imu_rotation(reader: object, imu_rotation: object, path: str | os.PathLike[str]) -> None:
+    """Refuse an IMU mounting setting for a ULog (its IMU is in PX4's body frame already)."""
+    if imu_rotation is not None and isinstance(reader, UlogReader):
+        raise LogError(f"{path}: --imu-rpy-deg is for ROS logs; a ULog's IMU is in PX4's body frame")
+
+
 @dataclass(frozen=True, slots=True)
 class UlogInfo(LogInfo):
     """What ``shipnav info`` prints for a ULog: :class:`shipnav.io.mcap_log.LogInfo`, plus each topic's

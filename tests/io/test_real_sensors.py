@@ -223,3 +223,45 @@ def test_estimate_reports_what_the_bag_lacked_in_its_events(bags, tmp_path: Path
     assert "1 GPS fixes without a fix (NO_FIX) on /gps/fix" in err and "Traceback" not in err
     events = [r for r in read_records(out) if isinstance(r, EstimatorEvent) and r.kind == "input"]
     assert [e.detail for e in events] == [f"{bag}: 1 GPS fixes without a fix (NO_FIX) on /gps/fix"]
+
+
+def _mavros_bag(bags, tmp_path: Path, fmt: str, rotated: bool) -> Path:
+    """The bag of :func:`_mounted_bag` on MAVROS's topic names."""
+    src = _mounted_bag(bags, tmp_path, fmt, "plain" if not rotated else "turned", rotated)
+    names = {"/imu/data": "/mavros/imu/data", "/gps/fix": "/mavros/global_position/raw/fix"}
+    store = bags.store(fmt)
+    with open_log(src) as log:
+        msgs = [(names[t], ty, ns, m) for t, ty, ns, _, m in log.messages()]
+    return bags.write_bag(bags.path(tmp_path, fmt, "mavros" + ("_turned" if rotated else "")), fmt, msgs, store)
+
+
+@pytest.mark.slow
+def test_compare_and_convert_take_the_topic_map_and_the_imu_mounting(bags, tmp_path: Path, capsys) -> None:
+    """A MAVROS bag with its IMU turned 90 deg in its own frame (no /tf_static) goes through compare against a
+    GPS reference and through convert, with the same options as estimate."""
+    import json
+
+    fmt = "ros1"
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "turned").mkdir()
+    bag = _mavros_bag(bags, tmp_path, fmt, rotated=True)
+    ref = "/mavros/global_position/raw/fix"
+    base = ["compare", str(bag), "-e", "ekf", "--no-plots", "--workers", "1", "--reference", ref]
+    assert main([*base, "--out", str(tmp_path / "bare")]) == 2  # without the map the estimator has no IMU: no run ok
+    bare = json.loads((tmp_path / "bare" / "metrics.json").read_text())["logs"][0]["runs"]["ekf"]
+    assert bare["status"] == "error" and "/imu/data" in bare["error"]
+    argv = [*base, "--out", str(tmp_path / "o"), "--topic-map", "mavros", "--imu-rpy-deg", "0,0,90"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    run = json.loads((tmp_path / "o" / "metrics.json").read_text())["logs"][0]["runs"]["ekf"]
+    assert run["status"] == "ok", run
+    assert run["overall"]["quad_horizontal_m"] < 1.0  # at rest on the fixes it is measured against
+    out = tmp_path / "c.mcap"
+    assert main(["convert", str(bag), "-o", str(out), "--topic-map", "mavros", "--imu-rpy-deg", "0,0,90"]) == 0
+    with open_log(_mounted_bag(bags, tmp_path, fmt, "plain", rotated=False)) as log:
+        plain = [r for r in log.records() if isinstance(r, ImuSample)]
+    converted = [r for r in read_records(out) if isinstance(r, ImuSample)]
+    assert len(converted) == len(plain) == 200
+    for a, b in zip(plain, converted, strict=True):
+        np.testing.assert_allclose(b.gyro_Q_radps, a.gyro_Q_radps, atol=1e-9)
+        np.testing.assert_allclose(b.specific_force_Q_mps2, a.specific_force_Q_mps2, atol=1e-9)
