@@ -38,6 +38,8 @@ __all__ = [
     "ShipTruth",
     "TagDetection",
     "TagDetections",
+    "TargetBearing",
+    "TargetPosition",
     "WindTruth",
     "records_equal",
 ]
@@ -163,6 +165,27 @@ class CameraImage:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class TargetPosition:
+    """The landing target's position relative to the vehicle from another estimator or sensor
+    (PX4's ``landing_target_pose``), not a tag detection: ``p_rel_E_m`` is target minus vehicle
+    along E's axes (ENU, in the heading of the log's own attitude report), ``cov_m2`` its 3x3
+    covariance, NaN on the diagonal where the source gives no variance."""
+
+    stamp_ns: int
+    p_rel_E_m: np.ndarray
+    cov_m2: np.ndarray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TargetBearing:
+    """A beacon sensor's line of sight to the target (PX4's ``irlock_report``): ``u_Q`` the unit
+    vector towards it in the body frame (FLU), without range."""
+
+    stamp_ns: int
+    u_Q: np.ndarray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class QuadTruth:
     """True quadrotor state."""
 
@@ -270,6 +293,8 @@ Record = (
     | TagDetections
     | CameraInfo
     | CameraImage
+    | TargetPosition
+    | TargetBearing
     | QuadTruth
     | ShipTruth
     | WindTruth

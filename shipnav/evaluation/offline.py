@@ -40,13 +40,26 @@ from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.io.topic_maps import load_topic_map
 from shipnav.io.ulog import UlogReader, check_imu_rotation
 from shipnav.overrides import apply_override
-from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsSource, GpsVelocity, ImuSample, NavEstimate, TagDetections
+from shipnav.records import (
+    NS_PER_S,
+    CameraInfo,
+    EstimatorEvent,
+    GpsFix,
+    GpsSource,
+    GpsVelocity,
+    ImuSample,
+    NavEstimate,
+    TagDetections,
+    TargetBearing,
+    TargetPosition,
+)
 from shipnav.vision.pipeline import Redetector
 
 __all__ = ["OfflineResult", "load_topic_map", "replay", "run_estimator_over_log", "scenario_of"]
 
 _MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, TagDetections, CameraInfo)
-_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info")
+_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info", "target", "target_bearing")
+_TARGETS = (TargetPosition, TargetBearing)  # read and counted, not fused
 
 
 @dataclass(frozen=True, slots=True)
@@ -205,6 +218,7 @@ def run_estimator_over_log(
         next_ns: int | None = None
         n_meas, first_ns, last_ns, n_fixes = 0, None, None, 0
         n_tags = 0
+        unused: dict[str, int] = {}  # target records the estimators do not fuse, by type
         with LogWriter(
             out_path,
             force=force,
@@ -221,6 +235,9 @@ def run_estimator_over_log(
                         writer.write(found)
                         n_tags += len(found.detections)
                         record = found
+                if isinstance(record, _TARGETS):
+                    unused[type(record).__name__] = unused.get(type(record).__name__, 0) + 1
+                    continue
                 if not isinstance(record, _MEASUREMENTS):
                     continue
                 n_meas += 1
@@ -244,6 +261,10 @@ def run_estimator_over_log(
                     events.append(ev)
                 if progress is not None and n_meas % 500 == 0:
                     progress(n_meas, total)
+            for name, n in unused.items():
+                note = f"{log_path}: {n} {name} records not used: the estimators fuse tag detections, not another target estimate"
+                warnings.append(note)
+                events.append(EstimatorEvent(last_ns or 0, estimator_name, "input", note))
             for reason, n in getattr(reader, "dropped", {}).items():  # what the reader left out or noted (io.real_sensors)
                 note = f"{log_path}: {n} {reason}"
                 warnings.append(note)

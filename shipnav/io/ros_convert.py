@@ -45,6 +45,8 @@ from shipnav.records import (
     ShipTruth,
     TagDetection,
     TagDetections,
+    TargetBearing,
+    TargetPosition,
     WindTruth,
 )
 
@@ -84,6 +86,8 @@ ROLE_TOPICS: dict[str, str] = {
     "tag": "/camera/tag_detections",
     "image": "/camera/image/compressed",
     "camera_info": "/camera/camera_info",
+    "target": "/target/position",
+    "target_bearing": "/target/bearing",
     "quad_truth": "/truth/quad",
     "ship_truth": "/truth/ship",
     "wind_truth": "/truth/wind",
@@ -105,6 +109,8 @@ ROLE_TYPES: dict[str, tuple[str, ...]] = {
     "tag": ("shipnav_msgs/msg/TagDetectionArray", "apriltag_msgs/msg/AprilTagDetectionArray"),
     "image": ("sensor_msgs/msg/CompressedImage",),
     "camera_info": ("sensor_msgs/msg/CameraInfo",),
+    "target": ("geometry_msgs/msg/PointStamped", "geometry_msgs/msg/PoseWithCovarianceStamped"),
+    "target_bearing": ("geometry_msgs/msg/Vector3Stamped",),
     "quad_truth": ("nav_msgs/msg/Odometry",),
     "ship_truth": ("nav_msgs/msg/Odometry",),
     "wind_truth": ("geometry_msgs/msg/Vector3Stamped",),
@@ -353,6 +359,31 @@ def _enc_camera_info(r: CameraInfo, topic: str | None) -> list[Encoded]:
     return [(topic or ROLE_TOPICS["camera_info"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
 
 
+def _enc_target(r: TargetPosition, topic: str | None) -> list[Encoded]:
+    """``geometry_msgs/PoseWithCovarianceStamped`` (frame ``enu``, the position relative to the vehicle;
+    the orientation is not measured: identity, with variance -1 as REP 145 marks what is not given)."""
+    stamp = _check_stamp(r.stamp_ns, "TargetPosition")
+    msgtype = "geometry_msgs/msg/PoseWithCovarianceStamped"
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = np.asarray(r.cov_m2, dtype=float).reshape(3, 3)
+    cov[3, 3] = cov[4, 4] = cov[5, 5] = -1.0
+    T = _T
+    pose = T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](*np.asarray(r.p_rel_E_m, dtype=float)),
+        orientation=T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0),
+    )
+    msg = T[msgtype](header=_header(stamp, FRAME_ENU), pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov.ravel()))
+    return [(topic or ROLE_TOPICS["target"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_target_bearing(r: TargetBearing, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "TargetBearing")
+    msgtype = "geometry_msgs/msg/Vector3Stamped"
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, (FRAME_BASE,)).pack(CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_BASE), *_values(r.u_Q, 3))
+    return [(topic or ROLE_TOPICS["target_bearing"], msgtype, stamp, stamp, data)]
+
+
 _ODOM = "nav_msgs/msg/Odometry"
 
 
@@ -558,6 +589,8 @@ _ENCODERS: dict[type, Callable[[Any, str | None], list[Encoded]]] = {
     TagDetections: _enc_tags,
     CameraImage: _enc_image,
     CameraInfo: _enc_camera_info,
+    TargetPosition: _enc_target,
+    TargetBearing: _enc_target_bearing,
     QuadTruth: _enc_quad_truth,
     ShipTruth: _enc_ship_truth,
     WindTruth: _enc_wind,
@@ -709,6 +742,19 @@ def _dec_camera_info(m: Any, log_ns: int, pub_ns: int) -> CameraInfo:
     )
 
 
+def _dec_target(m: Any, log_ns: int, pub_ns: int) -> TargetPosition:
+    """A PointStamped (no covariance: NaN) or a PoseWithCovarianceStamped (its position block) of the target relative to the vehicle."""
+    if hasattr(m, "point"):
+        return TargetPosition(ns_from_time(m.header.stamp), _xyz(m.point), np.diag([math.nan] * 3))
+    return TargetPosition(ns_from_time(m.header.stamp), _xyz(m.pose.pose.position), _arr(m.pose.covariance, (6, 6))[:3, :3].copy())
+
+
+def _dec_target_bearing(m: Any, log_ns: int, pub_ns: int) -> TargetBearing:
+    u = _xyz(m.vector)
+    norm = float(np.linalg.norm(u))
+    return TargetBearing(ns_from_time(m.header.stamp), u / norm if norm > 0.0 else u)
+
+
 def _dec_quad_truth(m: Any, log_ns: int, pub_ns: int) -> QuadTruth:
     T_E_Q = _transform_of(m.pose.pose)
     return QuadTruth(
@@ -854,6 +900,8 @@ _DECODERS: dict[str, Callable[[Any, int, int], Record]] = {
     "tag": _dec_tags,
     "image": _dec_image,
     "camera_info": _dec_camera_info,
+    "target": _dec_target,
+    "target_bearing": _dec_target_bearing,
     "quad_truth": _dec_quad_truth,
     "ship_truth": _dec_ship_truth,
     "wind_truth": _dec_wind,

@@ -22,7 +22,10 @@ Records (:meth:`UlogReader.records`), each role from the first topic of
   :class:`~shipnav.records.QuadTruth` in E around :attr:`UlogReader.datum`. Mapped to
   ``vehicle_local_position`` or ``vehicle_global_position`` (PX4's EKF2) with attitude
   ``vehicle_attitude``, the same role gives EKF2's track as the reference where a log has no truth
-  (:data:`REFERENCE_TOPIC_MAP`).
+  (:data:`REFERENCE_TOPIC_MAP`);
+- ``target`` (``landing_target_pose``, PX4's landing-target estimator) ->
+  :class:`~shipnav.records.TargetPosition` where ``rel_pos_valid``; ``target_bearing``
+  (``irlock_report``, an IR beacon's tangents) -> :class:`~shipnav.records.TargetBearing`.
 
 What the reader leaves out is counted by reason in :attr:`UlogReader.dropped` (GPS without a 3D
 fix, IMU samples outside the attitude report, local positions before EKF2 has a global origin).
@@ -51,7 +54,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from shipnav.errors import LogError
 from shipnav.frames import Datum, R_enu_flu_from_ned_frd, Transform, enu_from_ned, flu_from_frd, geodetic_to_enu
 from shipnav.io.mcap_log import LogInfo, TopicInfo
-from shipnav.records import GpsFix, GpsSource, GpsVelocity, ImuSample, QuadTruth, Record
+from shipnav.records import GpsFix, GpsSource, GpsVelocity, ImuSample, QuadTruth, Record, TargetBearing, TargetPosition
 
 __all__ = [
     "REFERENCE_TOPIC_MAP",
@@ -74,6 +77,8 @@ ULOG_ROLE_TOPICS: dict[str, tuple[str, ...]] = {
     "gps": ("vehicle_gps_position", "sensor_gps"),
     "quad_truth": ("vehicle_local_position_groundtruth", "vehicle_global_position_groundtruth"),
     "truth_attitude": ("vehicle_attitude_groundtruth",),
+    "target": ("landing_target_pose",),
+    "target_bearing": ("irlock_report",),
 }
 
 #: role -> the fields (any one of them) a topic needs to hold that role.
@@ -83,6 +88,8 @@ _ROLE_FIELDS: dict[str, tuple[str, ...]] = {
     "gps": ("latitude_deg", "lat"),
     "quad_truth": ("x", "lat"),
     "truth_attitude": ("q[0]",),
+    "target": ("x_rel",),
+    "target_bearing": ("pos_x",),
 }
 
 #: The topic map that makes PX4's own EKF2 output the ``quad_truth`` role (a reference track); ``{"quad_truth":
@@ -409,13 +416,17 @@ class UlogReader:
 
         self.dropped = {}
         out: list[tuple[int, int, Record]] = []
-        imu, gps, truth = take("imu"), take("gps"), take("quad_truth")
+        imu, gps, truth, target, bearing = take("imu"), take("gps"), take("quad_truth"), take("target"), take("target_bearing")
         if imu is not None:
             out.extend((r.stamp_ns, 0, r) for r in self._imu_records(imu, self._pick("attitude", topic_map)))
         if gps is not None:
             out.extend((r.stamp_ns, 1, r) for r in self._gps_records(gps))
         if truth is not None:
             out.extend((r.stamp_ns, 2, r) for r in self._truth_records(truth, self._truth_attitude(truth, topic_map)))
+        if target is not None:
+            out.extend((r.stamp_ns, 3, r) for r in self._target_records(target))
+        if bearing is not None:
+            out.extend((r.stamp_ns, 4, r) for r in self._bearing_records(bearing))
         out.sort(key=lambda e: (e[0], e[1]))
         return iter([r for _, _, r in out])
 
@@ -494,6 +505,30 @@ class UlogReader:
             for i in np.flatnonzero(valid):
                 out.append(GpsVelocity(int(t_ns[i]), GpsSource.QUAD, v[i], np.eye(3) * float(std[i]) ** 2))
         return out
+
+    def _target_records(self, target: _Series) -> list[TargetPosition]:
+        """``landing_target_pose`` (PX4's landing-target estimator): target minus vehicle in NED, where ``rel_pos_valid``;
+        PX4 gives the horizontal variances only, the vertical one is NaN."""
+        src = self.path
+        p = enu_from_ned(np.stack([target.col(src, f"{a}_rel") for a in "xyz"], axis=-1))
+        var_n, var_e = target.col(src, "cov_x_rel"), target.col(src, "cov_y_rel")
+        ok = np.isfinite(p).all(axis=1)
+        if "rel_pos_valid" in target.data:
+            ok &= np.asarray(target.data["rel_pos_valid"], dtype=bool)
+        self._drop(f"{target.key}: samples without a valid relative position", int((~ok).sum()))
+        t_ns = np.asarray(target.data["timestamp"], dtype=np.int64) * 1000
+        return [TargetPosition(int(t_ns[i]), p[i], np.diag([var_e[i], var_n[i], math.nan])) for i in np.flatnonzero(ok)]
+
+    def _bearing_records(self, beacon: _Series) -> list[TargetBearing]:
+        """``irlock_report``: ``pos_x``, ``pos_y`` are the tangents of the target's angles from the sensor axis, the ray
+        ``(pos_x, pos_y, 1)`` in the body's FRD axes (the sensor mounted looking down, PX4's default)."""
+        src = self.path
+        ray = flu_from_frd(np.stack([beacon.col(src, "pos_x"), beacon.col(src, "pos_y"), np.ones(len(beacon))], axis=-1))
+        ok = np.isfinite(ray).all(axis=1)
+        self._drop(f"{beacon.key}: samples without a finite direction", int((~ok).sum()))
+        u = ray / np.linalg.norm(ray, axis=1, keepdims=True)
+        t_ns = np.asarray(beacon.data["timestamp"], dtype=np.int64) * 1000
+        return [TargetBearing(int(t_ns[i]), u[i]) for i in np.flatnonzero(ok)]
 
     def _truth_records(self, pos: _Series, att: _Series | None) -> list[QuadTruth]:
         src = self.path
