@@ -87,7 +87,7 @@ _BELIEF_SECTION_HINT = {
 # where a withheld section's settings are read instead, on each side of the boundary
 _WORLD_SECTION_HINT = {
     **_BELIEF_SECTION_HINT,
-    "wind": "no belief (the controllers reject wind as a disturbance)",
+    "wind": "[estimator.wind] (the estimators estimate the wind from the drag of [vehicle])",
     "initial": "no belief (the estimators initialise from their first measurements)",
     "sim": "no belief (it is the simulator's own)",
 }

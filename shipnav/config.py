@@ -42,6 +42,7 @@ __all__ = [
     "TouchdownConfig",
     "VehicleConfig",
     "WindConfig",
+    "WindEstimatorConfig",
     "param",
 ]
 
@@ -361,6 +362,14 @@ class ControlConfig(Section):
         1.0, "stage C clips the relative position error to +- this per axis (approach speed ~ K_p/K_d times it)", gt=0.0
     )
     relative_feedback_frame: str = param("bfi", "stage-C feedback frame (ablation: 'inertial')", choices=("bfi", "inertial"))
+    wind_feedforward: bool = param(
+        True,
+        "feed forward the drag of the estimated airspeed and seed the integrators from the estimated wind "
+        "(off: the drag of the ground speed only, the paper's eq. 17)",
+    )
+    wind_max_std_mps: float = param(
+        1.0, "the wind estimate is used (feed-forward, seeding, lean) while its horizontal std is at most this", gt=0.0
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -636,12 +645,34 @@ class FgoConfig(Section):
 
 
 @dataclass(frozen=True, slots=True)
+class WindEstimatorConfig(Section):
+    """[estimator.wind]: the wind observer both estimators run (``shipnav.estimation.wind``, docs/wind.md)."""
+
+    enabled: bool = param(True, "run the wind observer (off: the estimate reports no wind, zeros with a huge variance)")
+    rate_hz: float = param(10.0, "update rate: the accelerometer is averaged over each 1 / rate_hz", gt=0.0, le=1000.0)
+    gust_std_mps: float = param(1.0, "gust scale: std of the wind's wander about its mean, per horizontal axis", gt=0.0)
+    gust_tau_s: float = param(5.0, "gust scale: correlation time; the wind is a random walk of intensity 2 gust_std^2 / gust_tau", gt=0.0)
+    initial_std_mps: float = param(10.0, "prior std of the horizontal wind, per axis", gt=0.0)
+    vertical_std_mps: float = param(0.5, "the vertical wind is held at zero with this std (reported, and a noise of the update)", ge=0.0)
+    specific_force_std_mps2: float = param(
+        0.02, "std of the drag model's error on the averaged horizontal specific force (beside the accelerometer noise)", gt=0.0
+    )
+    accel_bias_walk_std_mps2: float = param(1e-4, "random walk of the horizontal accelerometer bias states, per sqrt(s)", ge=0.0)
+    heading_bias_walk_std_dps: float = param(
+        0.25, "random walk of the heading bias state (ekf only: fgo hands the observer its own heading bias), per sqrt(s)", ge=0.0
+    )
+    gate_probability: float = param(0.9999, "chi-square gate of an update", gt=0.0, lt=1.0)
+    max_consecutive_rejects: int = param(20, "after this many gated-out updates in a row the observer re-initialises", ge=1)
+
+
+@dataclass(frozen=True, slots=True)
 class EstimatorConfig(Section):
     """[estimator]: per-estimator tables."""
 
     ekf: EkfConfig = param(EkfConfig, "the paper's EKF")
     fgo: FgoConfig = param(FgoConfig, "factor graphs")
     sensors: SensorBeliefsConfig = param(SensorBeliefsConfig, "the sensor models both estimators assume")
+    wind: WindEstimatorConfig = param(WindEstimatorConfig, "the wind observer both estimators run")
 
 
 @dataclass(frozen=True, slots=True)

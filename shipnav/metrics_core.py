@@ -1,5 +1,6 @@
 """Figures both the closed loop (:mod:`shipnav.sim.runner`) and the evaluation of logs
-(:mod:`shipnav.evaluation`) compute, written once: the per-phase RMS and the touchdown figures.
+(:mod:`shipnav.evaluation`) compute, written once: the per-phase RMS, the touchdown figures and the
+wind estimate's RMS error.
 
 Pure functions of arrays; nothing here opens a file or prints.
 """
@@ -12,9 +13,36 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shipnav.records import QuadTruth, ShipTruth
+from shipnav.records import UNKNOWN_WIND_VAR, QuadTruth, ShipTruth
 
-__all__ = ["TouchdownState", "rms", "rms_by_phase", "touchdown_state"]
+__all__ = ["WIND_RMS_AFTER_S", "TouchdownState", "rms", "rms_by_phase", "touchdown_state", "wind_errors", "wind_rms"]
+
+WIND_RMS_AFTER_S = 20.0  # the wind estimate is scored from this long after the first estimate
+
+
+def wind_errors(
+    t_s: np.ndarray, wind_est_E: np.ndarray, cov_wind: np.ndarray, wind_true_E: np.ndarray, after_s: float = WIND_RMS_AFTER_S
+) -> np.ndarray:
+    """The horizontal wind estimate's error (N, 2) in E (east, north), NaN where it is not scored: before ``after_s``
+    after the first sample (the first estimate: the flight's start) and where the wind is not estimated (its
+    variance at least :data:`~shipnav.records.UNKNOWN_WIND_VAR` / 10). ``t_s`` (N,), ``wind_est_E``,
+    ``wind_true_E`` (N, 3), ``cov_wind`` (N, 3, 3)."""
+    t = np.asarray(t_s, dtype=float)
+    if t.size == 0:
+        return np.zeros((0, 2))
+    P = np.asarray(cov_wind, dtype=float).reshape(-1, 3, 3)
+    keep = (t >= t[0] + after_s) & (np.maximum(P[:, 0, 0], P[:, 1, 1]) < UNKNOWN_WIND_VAR / 10.0)
+    err = np.asarray(wind_est_E, dtype=float).reshape(-1, 3)[:, :2] - np.asarray(wind_true_E, dtype=float).reshape(-1, 3)[:, :2]
+    err[~keep] = np.nan
+    return err
+
+
+def wind_rms(
+    t_s: np.ndarray, wind_est_E: np.ndarray, cov_wind: np.ndarray, wind_true_E: np.ndarray, after_s: float = WIND_RMS_AFTER_S
+) -> dict[str, float | None]:
+    """RMS of :func:`wind_errors` per horizontal axis, ``{"east", "north", "after_s"}`` (m/s; None without a scored sample)."""
+    err = wind_errors(t_s, wind_est_E, cov_wind, wind_true_E, after_s)
+    return {"east": rms(err[:, 0]), "north": rms(err[:, 1]), "after_s": float(after_s)}
 
 
 def rms(values: np.ndarray) -> float | None:

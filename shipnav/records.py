@@ -38,11 +38,13 @@ __all__ = [
     "ShipTruth",
     "TagDetection",
     "TagDetections",
+    "UNKNOWN_WIND_VAR",
     "WindTruth",
     "records_equal",
 ]
 
 NS_PER_S = 1_000_000_000
+UNKNOWN_WIND_VAR = 1e6  # NavEstimate.cov_wind's diagonal where the wind is not estimated (m^2/s^2)
 
 
 def _zeros(*shape: int):
@@ -210,7 +212,9 @@ class NavEstimate:
     relative state in BFI (``p_Qp_M``: the pad's position in Qp, the paper's P_r, and its
     rate ``v_Qp_M``), the heading bias and GPS biases, covariances (position then
     velocity, 6x6), and ``relative_valid``: whether the relative estimate is currently
-    usable (tag seen recently).
+    usable (tag seen recently). ``wind_E_mps``: the estimated wind (air velocity) in E with
+    its covariance ``cov_wind`` (3x3); an estimator that does not estimate it leaves zeros
+    with :data:`UNKNOWN_WIND_VAR` on the diagonal.
     """
 
     stamp_ns: int
@@ -231,6 +235,8 @@ class NavEstimate:
     heading_bias_var_rad2: float = 0.0
     R_Qp_M: np.ndarray = field(default_factory=lambda: np.eye(3))  # pad attitude in BFI
     inertial_valid: bool = True
+    wind_E_mps: np.ndarray = _zeros(3)
+    cov_wind: np.ndarray = field(default_factory=lambda: np.eye(3) * UNKNOWN_WIND_VAR)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

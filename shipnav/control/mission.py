@@ -21,7 +21,10 @@ the ship estimate), C (relative tracking and descent in BFI). Switching rules:
 Integrators are seeded across switches (paper "Controller switching"): moving to
 relative control ``I_r = Rbar(psi) I_E``; back, ``I_E = Rbar(psi)^T I_r``; from
 rendezvous to acquisition ``I_E = Rbar(xi)^T [I_at, I_ct]``. With seeding disabled they
-restart from zero.
+restart from zero. With the wind explicit (``[control] wind_feedforward``, :meth:`Mission.wind_E`),
+every stage feeds forward the drag of the estimated airspeed at its desired velocity, so an
+integrator holds only what that leaves out and the seed carries that; the wind's drag at the
+new stage's velocity comes from the estimate (:meth:`Mission._feedforward`).
 
 While a tag is not seen in B, the set-point spirals out around the ship estimate after a
 short wait (a search pattern): an Archimedean spiral whose radius grows by
@@ -121,6 +124,8 @@ class Mission:
         self.pad_fix_ns: int | None = None
         self.height_offset_m = 0.0  # tag height minus GPS height at pad_fix_ns
         self.waveoffs = 0
+        self.wind_on = False  # the controllers' feed-forward uses the estimated wind (wind_E)
+        self.wind_used_E = np.zeros(2)  # the wind in the last feed-forward
         self.note = ""  # set by the control step when it decides something within the phase
         cam = scenario.camera
         self.tan_half_vfov = (cam.height_px / cam.width_px) * math.tan(math.radians(cam.hfov_deg) / 2)
@@ -182,6 +187,51 @@ class Mission:
         """The coasting relative estimate is good enough to hold on (horizontal std at most ``hold_max_std_m``)."""
         var = max(float(est.cov_relative[0, 0]), float(est.cov_relative[1, 1]), 0.0)
         return math.sqrt(var) <= self.cfg_mission.hold_max_std_m
+
+    # -- wind ---------------------------------------------------------------------------
+    def wind_E(self, est: NavEstimate) -> np.ndarray:
+        """The estimated horizontal wind in E the controllers use: the estimate's while ``[control] wind_feedforward``
+        and its horizontal std is at most ``wind_max_std_mps``, else zero (the drag of the ground speed alone)."""
+        c = self.cfg_control
+        P = np.asarray(est.cov_wind, dtype=float)
+        if not c.wind_feedforward or max(float(P[0, 0]), float(P[1, 1])) > c.wind_max_std_mps**2:
+            return np.zeros(2)
+        return np.asarray(est.wind_E_mps, dtype=float)[:2]
+
+    def _feedforward(self, est: NavEstimate, v_d_E: np.ndarray, psi: float) -> np.ndarray:
+        """The drag feed-forward of the stage (in Qp): the drag of the estimated airspeed ``v_d - W`` at the desired
+        ground velocity ``v_d_E`` (:func:`~shipnav.control.position.drag_feedforward`, nominal vehicle).
+
+        When the wind starts (or stops) being used, the active integrator hands over: it gives up (takes back) the
+        wind's part of the feed-forward, so the command does not jump; at the stage switches the integrators carry
+        only what the feed-forward does not explain."""
+        w = self.wind_E(est)
+        on = bool(np.any(w != 0.0))
+        u_f = drag_feedforward(Rbar(psi) @ (np.asarray(v_d_E, dtype=float)[:2] - w), self.drag, self.mass)
+        if on != self.wind_on:
+            delta = u_f - drag_feedforward(Rbar(psi) @ (np.asarray(v_d_E, dtype=float)[:2] - self.wind_used_E), self.drag, self.mass)
+            self._integrator_handover(delta, psi)
+            self.wind_on = on
+        self.wind_used_E = w.copy()
+        return u_f
+
+    def _integrator_handover(self, delta_Qp: np.ndarray, psi: float) -> None:
+        """Take ``delta_Qp`` (a change of the feed-forward, in Qp) out of the active stage's integrator, per axis at most
+        what it holds (it never crosses zero: what it has not learnt of the wind it cannot give up)."""
+        delta_E = Rbar(psi).T @ delta_Qp
+
+        def give(integral: np.ndarray, delta: np.ndarray) -> np.ndarray:
+            out = integral - delta
+            return np.where(np.sign(out) == np.sign(integral), out, 0.0)
+
+        if self.phase == Phase.RENDEZVOUS:
+            self.rendezvous.seed_E(give(self.rendezvous.integral_E(), delta_E))
+        elif self.phase in (Phase.ACQUIRE, Phase.ABORT):
+            self.inertial.pid.seed(give(self.inertial.pid.integral, delta_E))
+        elif self.cfg_control.relative_feedback_frame == "bfi":
+            self.relative.pid.seed(give(self.relative.pid.integral, delta_Qp))
+        else:
+            self.relative_inertial.pid.seed(give(self.relative_inertial.pid.integral, delta_E))
 
     # -- lean and deck ------------------------------------------------------------------
     def _update_lean(self, t_ns: int, hold_Qp: np.ndarray) -> None:
@@ -402,7 +452,7 @@ class Mission:
                 self.last_plan_ns = t_ns
             xi = self.rendezvous.xi_rad
             v_d_E = self.cfg_control.approach_speed_mps * np.array([math.cos(xi), math.sin(xi)])
-            u_f = drag_feedforward(Rbar(psi) @ v_d_E, self.drag, self.mass)
+            u_f = self._feedforward(est, v_d_E, psi)
             u = self.rendezvous.update(est.p_E_Q, est.v_E_Q, psi, u_f, dt)
             self.height_d_m = m.acquisition_altitude_m
             self._update_lean(t_ns, Rbar(psi) @ self.rendezvous.integral_E() + u_f)
@@ -424,11 +474,11 @@ class Mission:
                 v_target += v_offset
             if self.phase == Phase.ABORT:
                 self.height_d_m = self.abort_target_m
-            u_f = drag_feedforward(Rbar(psi) @ v_target, self.drag, self.mass)
+            u_f = self._feedforward(est, v_target, psi)
             u = self.inertial.update(target - est.p_E_Q[:2], v_target - est.v_E_Q[:2], psi, u_f, dt)
             self._update_lean(t_ns, Rbar(psi) @ self.inertial.pid.integral + u_f)
         else:  # stage C: relative control in BFI (paper eqs. 25-26)
-            u_f = drag_feedforward(Rbar(psi) @ est.v_E_S[:2], self.drag, self.mass)
+            u_f = self._feedforward(est, est.v_E_S[:2], psi)
             target_Qp = np.zeros(3)
             if not self.committed:  # committed: over the pad itself
                 target_Qp[:2] = self.camera_target_Qp(height)

@@ -19,7 +19,9 @@ filter was initialised, and the horizontal relative position std is at most
 ``max_coast_std_m`` (a glimpse of the tag leaves the velocity from the inertial filters,
 metres per second off with the heading bias, and a 2 s coast on it drifted 2.4 m); the
 relative state keeps propagating past that but is reported invalid. Before the first detection the relative fields are zero with a huge
-covariance. ``estimate()`` returns None until the first quadrotor GPS fix.
+covariance. ``wind_E_mps``/``cov_wind``: :class:`~shipnav.estimation.wind.WindObserver` on the quadrotor filter's
+velocity, with a heading-bias state of its own (not reported as ``heading_bias_rad``). ``estimate()`` returns None
+until the first quadrotor GPS fix.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from shipnav.estimation.base import register_estimator
 from shipnav.estimation.bfi import BfiRelativeFilter
 from shipnav.estimation.common import GpsModel
 from shipnav.estimation.inertial import QuadInertialFilter, ShipInertialFilter
+from shipnav.estimation.wind import WindObserver
 from shipnav.frames import Datum, geodetic_to_enu
 from shipnav.records import (
     AttitudeCommand,
@@ -67,6 +70,8 @@ class EkfEstimator:
         self.relative = BfiRelativeFilter.from_scenario(scenario, cfg)
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
+        # the wind from the drag on the quadrotor filter's velocity; it carries its own heading-bias state
+        self.wind = WindObserver(scenario, estimate_heading=True, heading_std_rad=math.radians(cfg.heading_bias_std_deg), source="ekf.wind")
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
 
@@ -77,6 +82,8 @@ class EkfEstimator:
             self.quad.process_imu(record.stamp_ns, R, record.specific_force_Q_mps2)
             self.relative.process_imu(record.stamp_ns, R, record.gyro_Q_radps, record.specific_force_Q_mps2, record.attitude_cov)
             self._yaw_reported = math.atan2(float(R[1, 0]), float(R[0, 0]))
+            if self.wind.add_imu(record.stamp_ns, record.specific_force_Q_mps2, R) and self.quad.kf.initialised:
+                self.wind.update(record.stamp_ns, self.quad.kf.x[3:], self.quad.kf.P[3:, 3:])
         elif isinstance(record, TagDetections):
             if record.detections:
                 self.relative.process_detections(record.stamp_ns, record.detections, self._velocity_prior)
@@ -119,6 +126,7 @@ class EkfEstimator:
             xr, Pr, R_Qp_M = rel.state_at(stamp_ns)
         else:
             xr, Pr, R_Qp_M = np.zeros(6), np.eye(6) * _UNKNOWN_VAR, np.eye(3)
+        wind, cov_wind = self.wind.wind_at(stamp_ns)
         return NavEstimate(
             stamp_ns=stamp_ns,
             p_E_Q=xq[:3],
@@ -136,12 +144,14 @@ class EkfEstimator:
             heading_bias_var_rad2=self._heading_var,
             R_Qp_M=R_Qp_M,
             inertial_valid=self.ship.kf.initialised,
+            wind_E_mps=wind,
+            cov_wind=cov_wind,
         )
 
     def drain_events(self) -> list[EstimatorEvent]:
-        out = self._events + self.quad.kf.events + self.ship.kf.events + self.relative.events
+        out = self._events + self.quad.kf.events + self.ship.kf.events + self.relative.events + self.wind.events
         out.sort(key=lambda e: e.stamp_ns)
-        self._events, self.quad.kf.events, self.ship.kf.events, self.relative.events = [], [], [], []
+        self._events, self.quad.kf.events, self.ship.kf.events, self.relative.events, self.wind.events = [], [], [], [], []
         return out
 
 

@@ -10,7 +10,7 @@ with ``R_Qp_E = Rz(psi)^T`` (the same definitions as the ``ekf``'s BFI state). B
 records the oracle extrapolates positions at constant velocity to the asked stamp.
 ``relative_valid`` mimics a real estimator so that the mission behaves as it would: a frame
 with at least one tag detection *arrived* within ``mission.tag_loss_timeout_s``. Heading and
-GPS biases come from SensorBiasTruth; covariances are zero. ``p_E_S`` is the pad position.
+GPS biases come from SensorBiasTruth, the wind from WindTruth; covariances are zero. ``p_E_S`` is the pad position.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.frames import yaw_from_R
-from shipnav.records import EstimatorEvent, NavEstimate, QuadTruth, Record, SensorBiasTruth, ShipTruth, TagDetections
+from shipnav.records import UNKNOWN_WIND_VAR, EstimatorEvent, NavEstimate, QuadTruth, Record, SensorBiasTruth, ShipTruth, TagDetections, WindTruth
 
 __all__ = ["TruthEstimator"]
 
@@ -40,6 +40,7 @@ class TruthEstimator:
         self._quad: QuadTruth | None = None
         self._ship: ShipTruth | None = None
         self._bias: SensorBiasTruth | None = None
+        self._wind: WindTruth | None = None
         self._last_detection_ns: int | None = None
 
     def process(self, record: Record) -> None:
@@ -49,6 +50,8 @@ class TruthEstimator:
             self._ship = record
         elif isinstance(record, SensorBiasTruth):
             self._bias = record
+        elif isinstance(record, WindTruth):
+            self._wind = record
         elif isinstance(record, TagDetections) and record.detections:
             self._last_detection_ns = record.arrival_ns
 
@@ -77,6 +80,8 @@ class TruthEstimator:
             gps_bias_quad_E_m=np.zeros(3) if bias is None else bias.gps_bias_quad_E_m.copy(),
             gps_bias_ship_E_m=np.zeros(3) if bias is None else bias.gps_bias_ship_E_m.copy(),
             R_Qp_M=R_Qp_E @ ship.T_E_M.R,
+            wind_E_mps=np.zeros(3) if self._wind is None else self._wind.wind_E_mps.copy(),
+            cov_wind=np.eye(3) * UNKNOWN_WIND_VAR if self._wind is None else np.zeros((3, 3)),
         )
 
     def drain_events(self) -> list[EstimatorEvent]:

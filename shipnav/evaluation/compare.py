@@ -17,6 +17,10 @@ Metrics of one run (:func:`run_metrics`), per mission phase and over the whole l
   ``p_E_S`` vs the pad's ``T_E_M`` position), horizontal and vertical RMS;
 - heading bias :math:`b_\\psi` (wrapped difference, deg) and the GPS biases :math:`b_P`
   (horizontal norm, m);
+- the wind estimate against ``/truth/wind``: the error per horizontal axis of E
+  (``wind_east_mps``, ``wind_north_mps``) from 20 s after the first estimate, where the wind is
+  estimated (:func:`~shipnav.metrics_core.wind_errors`; ``wind_rms_mps`` is the run summary's
+  figure, :func:`~shipnav.metrics_core.wind_rms`), and its NEES (2 dof, ``cov_wind``);
 - NEES (:func:`shipnav.evaluation.metrics.nees`) of the relative position (3 dof, the
   position block of ``cov_relative``), the quadrotor position (3 dof, ``cov_quad``) and the
   heading bias (1 dof): the mean over the run with its chi-square 95% band
@@ -62,7 +66,7 @@ from shipnav.evaluation.workers import run_pool
 from shipnav.io.log_source import read_status
 from shipnav.io.logs import open_log
 from shipnav.io.ros_convert import ROLE_TOPICS
-from shipnav.metrics_core import touchdown_state
+from shipnav.metrics_core import touchdown_state, wind_errors, wind_rms
 from shipnav.overrides import apply_override
 from shipnav.records import NavEstimate, SensorBiasTruth
 
@@ -314,6 +318,13 @@ def run_metrics(
             err[k] = np.full(len(t), np.nan)
         unavailable["biases"] = "no /truth/biases topic in the log"
     err["gps_relative_horizontal_m"] = series.gps_relative_error_at(t)
+    wind_true = series.true_wind_at(t)
+    wind_est = np.array([e.wind_E_mps for e in nav]).reshape(-1, 3)
+    cov_wind = np.array([e.cov_wind for e in nav]).reshape(-1, 3, 3)
+    e_wind = np.full((len(t), 2), np.nan) if wind_true is None else wind_errors(t, wind_est, cov_wind, wind_true)
+    err["wind_east_mps"], err["wind_north_mps"] = e_wind[:, 0], e_wind[:, 1]
+    if wind_true is None:
+        unavailable["wind"] = "no /truth/wind topic in the log"
 
     phase = phase_at(series.phases, t)
     phases = rms_by_phase(phase, err)
@@ -328,6 +339,7 @@ def run_metrics(
     cov_q = np.array([e.cov_quad for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
     nees_rel = _nees_summary(np.where(valid[:, None], e_rel, np.nan), cov_rel)
     nees_q = _nees_summary(e_q, cov_q)
+    nees_w = _nees_summary(e_wind, cov_wind[:, :2, :2])
     nees_h = (
         _nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
         if biases is not None
@@ -342,6 +354,9 @@ def run_metrics(
         "heading_bias_true_rad": hb_true,
         "nees_relative_t_s": t[nees_rel["keep"]] if "keep" in nees_rel else np.zeros(0),
         "nees_relative": nees_rel["values"],
+        "wind_est_E_mps": wind_est,
+        "wind_std_E_mps": np.sqrt(np.maximum(np.diagonal(cov_wind, axis1=1, axis2=2), 0.0)),
+        "wind_true_E_mps": np.full((len(t), 3), np.nan) if wind_true is None else wind_true,
         **err,
     }
     strip = ("values", "keep")
@@ -353,7 +368,11 @@ def run_metrics(
             "relative_position": {k: v for k, v in nees_rel.items() if k not in strip},
             "quad_position": {k: v for k, v in nees_q.items() if k not in strip},
             "heading_bias": {k: v for k, v in nees_h.items() if k not in strip},
+            "wind": {k: v for k, v in nees_w.items() if k not in strip},
         },
+        "wind_rms_mps": wind_rms(t, wind_est, cov_wind, wind_true)
+        if wind_true is not None
+        else {"east": None, "north": None, "after_s": None},
     }
     if unavailable:
         metrics["unavailable"] = unavailable
@@ -466,7 +485,7 @@ def _aggregate(per_log: list[dict[str, Any]], estimators: Sequence[str]) -> dict
         phase_rms = aggregate_phase_rms([r["phases"] for r in with_truth])
         overall = aggregate_phase_rms([{"overall": r["overall"]} for r in with_truth]).get("overall", {})
         nees_out: dict[str, Any] = {}
-        for key in ("relative_position", "quad_position", "heading_bias"):
+        for key in ("relative_position", "quad_position", "heading_bias", "wind"):
             items = [r["nees"][key] for r in with_truth if r["nees"].get(key, {}).get("n")]
             n = sum(i["n"] for i in items)
             if n == 0:
@@ -518,8 +537,8 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
     lines = [
         "| estimator | runs | stage-C rel. horiz. RMS (m) | stage-C rel. vert. RMS (m) | quad horiz. RMS (m) | ship horiz. RMS (m) "
         "| heading bias RMS (deg) | quad GPS bias RMS (m) | rel. NEES mean [95% band] | rel. NEES band of N_eff (logs inside) "
-        "| rel. NEES in 1-sample band | x real time |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| rel. NEES in 1-sample band | x real time | wind RMS E / N (m/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
 
     def pooled(row: dict[str, Any], key: str) -> float | None:
@@ -542,13 +561,14 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
             else f"[{nr['band_effective'][0]:.2f}, {nr['band_effective'][1]:.2f}] ({nr['runs_in_effective_band']}/{nr['runs']})",
             _fmt(nr.get("fraction_in_sample_band"), ".2f"),
             _fmt(s["realtime_factor_median"], ".1f"),
+            f"{_fmt(pooled(o, 'wind_east_mps'), '.2f')} / {_fmt(pooled(o, 'wind_north_mps'), '.2f')}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
     first = next((summary[n] for n in estimators if summary[n]["runs_with_truth"]), None)
     if first is not None:
         lines.append(
             f"| GPS-only | {first['runs_with_truth']} | {_fmt(first['overall'].get('gps_relative_horizontal_m', {}).get('pooled'))} "
-            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
+            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
         )
     logs = summary["_logs"]
     td = logs["touchdown_horizontal_error_m"]

@@ -4,6 +4,8 @@
 - Fig. 5: relative position error, estimate vs GPS-only, against time;
 - Fig. 6: the tag (pad) attitude in BFI, estimate vs truth;
 - Fig. 7: tracking: the true horizontal position of the pad relative to the vehicle;
+- wind: the estimated wind per horizontal axis of E with its 2-sigma band, against ``/truth/wind``
+  (``wind.png``, when the estimates carry a wind);
 - Table I: per-stage RMS (relative estimate, GPS-only relative, tracking), markdown.
 """
 
@@ -25,6 +27,8 @@ from shipnav.evaluation.atomic import replacing, write_text_atomic
 from shipnav.evaluation.metrics import rms_by_phase
 from shipnav.evaluation.series import RunSeries, phase_at
 from shipnav.frames import euler_zyx_from_R
+from shipnav.metrics_core import wind_rms
+from shipnav.records import UNKNOWN_WIND_VAR
 
 __all__ = ["PlotResult", "phase_bands", "save_figure", "stage_rms_table", "write_paper_figures"]
 
@@ -172,11 +176,42 @@ def write_paper_figures(series: RunSeries, out_dir: Path) -> PlotResult:
         axes[-1].set_xlabel("time (s)")
         files.append(save_figure(fig, out_dir / "fig7_tracking.png"))
 
+        wind_file = _wind_figure(series, out_dir)
+        if wind_file is not None:
+            files.append(wind_file)
+
     _, table = stage_rms_table(series) if nav is not None else ({}, "")
     if table:
         write_text_atomic(out_dir / "table1_stage_rms.md", table)
         files.append(out_dir / "table1_stage_rms.md")
     return PlotResult(files, table)
+
+
+def _wind_figure(series: RunSeries, out_dir: Path) -> Path | None:
+    """The estimated wind (east, north) with its 2-sigma band against the truth; None when no estimate has a wind."""
+    t = np.array([e.stamp_ns for e in series.nav], dtype=float) / 1e9
+    w = np.array([e.wind_E_mps for e in series.nav]).reshape(-1, 3)
+    P = np.array([e.cov_wind for e in series.nav]).reshape(-1, 3, 3)
+    known = np.maximum(P[:, 0, 0], P[:, 1, 1]) < UNKNOWN_WIND_VAR / 10.0
+    if not np.any(known):
+        return None
+    truth = series.true_wind_at(t)
+    score = wind_rms(t, w, P, truth) if truth is not None else None
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for k, (axk, name) in enumerate(zip(axes, ("east", "north"), strict=True)):
+        sd = np.sqrt(np.maximum(P[:, k, k], 0.0))
+        est = np.where(known, w[:, k], np.nan)
+        axk.fill_between(t, est - 2 * sd, est + 2 * sd, where=known, color="C2", alpha=0.25, lw=0, label="estimate 2-sigma")
+        axk.plot(t, est, color="C2", lw=0.9, label=f"estimate ({series.extra.get('estimator', 'estimate')})")
+        if truth is not None:
+            axk.plot(series.wind[0], series.wind[1][:, k], color="k", lw=0.6, label="truth (/truth/wind)")
+        rms_k = None if score is None else score[name]
+        axk.set_ylabel(f"wind {name} (m/s)" + ("" if rms_k is None else f"\nRMS {rms_k:.2f}"))
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[0].set_title(f"Wind in E (RMS from {score['after_s']:g} s after the first estimate)" if score else "Wind in E")
+    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlim(0.0, series.end_s)
+    return save_figure(fig, out_dir / "wind.png")
 
 
 def save_figure(fig, path: Path, dpi: int = 120) -> Path:

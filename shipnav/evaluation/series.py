@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, yaw_from_R
 from shipnav.io.log_source import read_status
 from shipnav.io.logs import open_log
-from shipnav.records import GpsFix, GpsSource, MissionPhase, NavEstimate, Phase, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections
+from shipnav.records import GpsFix, GpsSource, MissionPhase, NavEstimate, Phase, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections, WindTruth
 
 __all__ = ["RunSeries", "load_series", "phase_at"]
 
@@ -73,6 +73,14 @@ class RunSeries:
     # the truth the simulator wrote at the contact instant (stamped with the touchdown phase), if any
     contact: tuple[QuadTruth, ShipTruth] | None = None
     reference: str | None = None  # the topic ``quad`` was read from when it is a reference track, not truth
+    wind: tuple[np.ndarray, np.ndarray] = field(default_factory=lambda: (np.zeros(0), np.zeros((0, 3))))  # truth (t_s, W_E)
+
+    def true_wind_at(self, t_s: np.ndarray) -> np.ndarray | None:
+        """The true wind (N, 3) in E at ``t_s`` (interpolated; held at the ends), None without ``/truth/wind``."""
+        tw, w = self.wind
+        if len(tw) == 0:
+            return None
+        return np.stack([np.interp(t_s, tw, w[:, k]) for k in range(3)], axis=1)
 
     @property
     def has_truth(self) -> bool:
@@ -181,6 +189,7 @@ def load_series(path: str | Path, *, nav_topic: str | None = None, allow_damaged
     gps = {GpsSource.QUAD: ([], []), GpsSource.SHIP: ([], [])}
     phases: list[tuple[float, str]] = []
     hb_t, hb = [], []
+    wind_t, wind = [], []
     tag_t = []
     end_ns = 0
     touchdown_ns: int | None = None
@@ -219,6 +228,9 @@ def load_series(path: str | Path, *, nav_topic: str | None = None, allow_damaged
             elif isinstance(rec, SensorBiasTruth):
                 hb_t.append(rec.stamp_ns / NS)
                 hb.append(rec.heading_bias_rad)
+            elif isinstance(rec, WindTruth) and ref_track is None:
+                wind_t.append(rec.stamp_ns / NS)
+                wind.append(rec.wind_E_mps)
             elif isinstance(rec, TagDetections) and rec.detections:
                 tag_t.append(rec.stamp_ns / NS)
     if datum is None and fixes:
@@ -255,4 +267,5 @@ def load_series(path: str | Path, *, nav_topic: str | None = None, allow_damaged
         if touchdown_ns is not None and touchdown_ns in last_quad and touchdown_ns in last_ship
         else None,
         reference=reference,
+        wind=(np.array(wind_t), np.array(wind).reshape(-1, 3)),
     )

@@ -9,7 +9,7 @@ the arrival time. Sim stamps (ns since run start) appear as small ROS times.
 Round trips record -> message -> record are exact to the precision of each field:
 float64 fields are exact; rotations pass through a unit quaternion (exact to ~1e-16);
 the tag's ``decision_margin`` is a float32 in apriltag_msgs and keeps float32 precision.
-Derived views (``/estimate/quad``, ``/estimate/ship``, ``/estimate/relative``, ``/tf``,
+Derived views (``/estimate/quad``, ``/estimate/ship``, ``/estimate/relative``, ``/estimate/wind``, ``/tf``,
 ``/tf_static``) are written for ROS tools and are not turned back into records.
 """
 
@@ -28,6 +28,7 @@ from shipnav.io.cdr_fast import CDR_LE_HEADER, cdr_string, cdr_struct, imu_packe
 from shipnav.io.ros_types import typestore
 from shipnav.records import (
     NS_PER_S,
+    UNKNOWN_WIND_VAR,
     AttitudeCommand,
     CameraImage,
     CameraInfo,
@@ -121,6 +122,7 @@ DERIVED_TOPICS: dict[str, str] = {
     "/estimate/quad": "nav_msgs/msg/Odometry",
     "/estimate/ship": "nav_msgs/msg/Odometry",
     "/estimate/relative": "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "/estimate/wind": "geometry_msgs/msg/TwistWithCovarianceStamped",
     "/tf": "tf2_msgs/msg/TFMessage",
     "/tf_static": "tf2_msgs/msg/TFMessage",
 }
@@ -440,7 +442,9 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
     the orientation is ``Rz(yaw)`` and the twist is ``Rz(yaw)^T v_E_Q``),
     ``/estimate/ship`` (Odometry enu -> pad, ``R_E_M = Rz(yaw) R_Qp_M``), and, while
     ``relative_valid``, ``/estimate/relative`` (PoseWithCovarianceStamped in ``bfi``:
-    the pad pose ``(p_Qp_M, R_Qp_M)``). Covariances: position blocks in the pose
+    the pad pose ``(p_Qp_M, R_Qp_M)``), and, while the wind is estimated (its variance below
+    ``UNKNOWN_WIND_VAR / 10``), ``/estimate/wind`` (TwistWithCovarianceStamped in ``enu``: linear =
+    the wind, its covariance in the linear block). Covariances: position blocks in the pose
     covariance, velocity blocks rotated into the child frame in the twist covariance.
     """
     stamp = _check_stamp(r.stamp_ns, "NavEstimate")
@@ -468,6 +472,8 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
         *_values(r.cov_quad, 36),
         *_values(r.cov_ship, 36),
         *_values(r.cov_relative, 36),
+        *_values(r.wind_E_mps, 3),
+        *_values(r.cov_wind, 9),
     )
     out: list[Encoded] = [(topic or ROLE_TOPICS["estimate"], msgtype, stamp, stamp, data)]
     R_E_Qp = rot_z(float(r.yaw_rad))
@@ -507,6 +513,13 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
             *_cov6_values(cov_rel[:3, :3]),
         )
         out.append(("/estimate/relative", rel_type, stamp, stamp, rel))
+    cov_wind = np.asarray(r.cov_wind, dtype=float).reshape(3, 3)
+    if max(cov_wind[0, 0], cov_wind[1, 1]) < UNKNOWN_WIND_VAR / 10.0:
+        wind_type = "geometry_msgs/msg/TwistWithCovarianceStamped"
+        wind = cdr_struct(wind_type, (FRAME_ENU,)).pack(
+            CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_ENU), *_values(r.wind_E_mps, 3), *_ZERO3, *_cov6_values(cov_wind)
+        )
+        out.append(("/estimate/wind", wind_type, stamp, stamp, wind))
     return out
 
 
@@ -764,7 +777,15 @@ def _dec_estimate(m: Any, log_ns: int, pub_ns: int) -> NavEstimate:
         heading_bias_var_rad2=float(m.heading_bias_var_rad2),
         R_Qp_M=_arr(m.pad_rotation_bfi, (3, 3)),
         inertial_valid=bool(m.inertial_valid),
+        **_wind_fields(m),
     )
+
+
+def _wind_fields(m: Any) -> dict[str, np.ndarray]:
+    """The wind of a NavEstimate message; a log written before the message had it gives the defaults (not estimated)."""
+    if not hasattr(m, "wind_enu_mps"):
+        return {}
+    return {"wind_E_mps": _xyz(m.wind_enu_mps), "cov_wind": _arr(m.cov_wind, (3, 3))}
 
 
 def _dec_attitude_cmd(m: Any, log_ns: int, pub_ns: int) -> AttitudeCommand:

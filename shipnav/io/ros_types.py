@@ -78,6 +78,9 @@ geometry_msgs/Vector3 gps_bias_ship_enu_m
 float64[36] cov_quad
 float64[36] cov_ship
 float64[36] cov_relative
+# Estimated wind (air velocity) in enu and its row-major 3x3 covariance (diagonal 1e6: not estimated).
+geometry_msgs/Vector3 wind_enu_mps
+float64[9] cov_wind
 """,
     "shipnav_msgs/msg/SensorBiases": """\
 # True sensor biases (simulation ground truth).

@@ -7,7 +7,7 @@ the estimator (truth only to the ``truth`` oracle) and everything goes to the lo
 
 The result is a :class:`MissionResult`, whose :meth:`MissionResult.summary` is the
 summary JSON contract (docs/cli.md "Summary JSON"): ``scenario``, ``seed``, ``estimator``, ``outcome``,
-``landed``, ``touchdown``, ``phases``, ``rms``, ``sim_time_s``, ``wall_time_s``.
+``landed``, ``touchdown``, ``phases``, ``rms``, ``sim_time_s``, ``wall_time_s``, ``switch_transient``, ``wind_rms_mps``.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from shipnav.config import Scenario
 from shipnav.control.mission import Mission
 from shipnav.estimation.base import create_estimator
 from shipnav.frames import GRAVITY_MPS2, Datum, geodetic_to_enu, relative_position_bfi
-from shipnav.metrics_core import rms_by_phase
+from shipnav.metrics_core import rms_by_phase, wind_rms
 from shipnav.records import (
     AttitudeCommand,
     GpsFix,
@@ -139,6 +139,10 @@ def run_mission(
     gps_ship: np.ndarray | None = None
     first_tag_s: float | None = None
     transient = _SwitchTransient()
+    wind_t: list[float] = []
+    wind_est: list[np.ndarray] = []
+    wind_cov: list[np.ndarray] = []
+    wind_true: list[np.ndarray] = []
     outcome = "timeout"
     t_ns = 0
     next_progress = 0.0
@@ -190,6 +194,10 @@ def run_mission(
             est.drain_events()
         if nav is not None:
             rms.add(mission.phase, nav, world.quad_truth(), world.ship_truth(), gps_quad, gps_ship)
+            wind_t.append(t_ns / NS)
+            wind_est.append(nav.wind_E_mps)
+            wind_cov.append(nav.cov_wind)
+            wind_true.append(world.wind_truth().wind_E_mps)
         transient.add(t_ns, world.quad_truth(), world.ship_truth())
         if status.finished is not None:
             outcome = status.finished
@@ -213,7 +221,10 @@ def run_mission(
         sim_time_s=t_ns / NS,
         wall_time_s=time.perf_counter() - wall0,
         first_tag_s=first_tag_s,
-        extra={"switch_transient": transient.summary()},
+        extra={
+            "switch_transient": transient.summary(),
+            "wind_rms_mps": wind_rms(np.array(wind_t), np.array(wind_est), np.array(wind_cov), np.array(wind_true)),
+        },
     )
 
 

@@ -31,6 +31,7 @@ from gtsam.symbol_shorthand import X
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.estimation.graph.builder import GraphBuilder
+from shipnav.estimation.graph.output import GraphWind
 from shipnav.estimation.graph.solver import first_line
 from shipnav.estimation.graph.state import KeyframeState, insert_state, keys_of, state_from_values
 from shipnav.records import EstimatorEvent, NavEstimate, Record
@@ -87,9 +88,11 @@ class FgoBatchEstimator:
         self._solved: dict[int, KeyframeState] | None = None
         self._n_solved = -1
         self.final_error: float | None = None
+        self.wind = GraphWind(self.scenario, self.name, keep_history=True)  # causal, on the causal pass
 
     def process(self, record: Record) -> None:
         self.builder.process(record)
+        self.wind.process(self.builder, record)
 
     def solve(self) -> None:
         """Solve the whole graph of everything processed so far (no-op when nothing changed)."""
@@ -142,10 +145,11 @@ class FgoBatchEstimator:
         fields = {f: getattr(est, f) for f in est.__slots__}  # type: ignore[attr-defined]
         fields.update(relative_valid=valid, cov_quad=np.zeros((6, 6)), cov_ship=np.zeros((6, 6)), cov_relative=np.zeros((6, 6)))
         fields["heading_bias_var_rad2"] = 0.0
-        return NavEstimate(**fields)
+        return self.wind.apply(NavEstimate(**fields))
 
     def drain_events(self) -> list[EstimatorEvent]:
-        events, self.builder.events = self.builder.events, []
+        events, self.builder.events = self.builder.events + self.wind.drain_events(), []
+        events.sort(key=lambda e: e.stamp_ns)
         return events
 
 

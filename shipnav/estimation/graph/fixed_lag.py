@@ -15,6 +15,7 @@ from __future__ import annotations
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.estimation.graph.builder import GraphBuilder
+from shipnav.estimation.graph.output import GraphWind
 from shipnav.records import EstimatorEvent, NavEstimate, Record
 
 __all__ = ["FgoEstimator", "create_fgo"]
@@ -28,15 +29,18 @@ class FgoEstimator:
     def __init__(self, scenario: Scenario) -> None:
         self.builder = GraphBuilder(scenario, self.name)
         self.scenario = self.builder.scenario  # its beliefs (belief_view)
+        self.wind = GraphWind(self.scenario, self.name)
 
     def process(self, record: Record) -> None:
         self.builder.process(record)
+        self.wind.process(self.builder, record)
 
     def estimate(self, stamp_ns: int) -> NavEstimate | None:
-        return self.builder.nav_estimate(stamp_ns)
+        return self.wind.apply(self.builder.nav_estimate(stamp_ns))
 
     def drain_events(self) -> list[EstimatorEvent]:
-        events, self.builder.events = self.builder.events, []
+        events, self.builder.events = self.builder.events + self.wind.drain_events(), []
+        events.sort(key=lambda e: e.stamp_ns)
         return events
 
     @property

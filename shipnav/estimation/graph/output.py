@@ -2,14 +2,66 @@
 
 from __future__ import annotations
 
+import bisect
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
 import gtsam
 import numpy as np
 
 from shipnav.estimation.graph.state import NS, KeyframeState
+from shipnav.estimation.wind import WindObserver
 from shipnav.frames import rot_z, skew, yaw_from_R
-from shipnav.records import NavEstimate
+from shipnav.records import ImuSample, NavEstimate, Record
 
-__all__ = ["covariances", "nav_estimate"]
+if TYPE_CHECKING:
+    from shipnav.config import Scenario
+    from shipnav.estimation.graph.builder import GraphBuilder
+
+__all__ = ["GraphWind", "covariances", "nav_estimate"]
+
+
+class GraphWind:
+    """The wind observer (:mod:`shipnav.estimation.wind`) on a graph's causal estimate: at each of its updates the
+    builder's latest ground velocity, its covariance and the estimated heading bias with its variance.
+    ``history``: every update's ``(stamp_ns, wind, cov)``, for a smoother asked about the past (``fgo-batch``)."""
+
+    def __init__(self, scenario: Scenario, source: str, *, keep_history: bool = False) -> None:
+        self.observer = WindObserver(scenario, estimate_heading=False, source=f"{source}.wind")
+        self.keep_history = keep_history
+        self.history_ns: list[int] = []
+        self.history: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def process(self, builder: GraphBuilder, record: Record) -> None:
+        if not isinstance(record, ImuSample):
+            return
+        obs = self.observer
+        if not obs.add_imu(record.stamp_ns, record.specific_force_Q_mps2, record.R_E_Q_reported):
+            return
+        est = builder.nav_estimate(record.stamp_ns)
+        if est is None:
+            return
+        b = math.remainder(yaw_from_R(record.R_E_Q_reported) - est.yaw_rad, math.tau)  # the reported yaw less the estimated true one
+        obs.update(record.stamp_ns, est.v_E_Q, est.cov_quad[3:, 3:], b, est.heading_bias_var_rad2)
+        if self.keep_history and obs.initialised:
+            self.history_ns.append(record.stamp_ns)
+            self.history.append(obs.wind_at(record.stamp_ns))
+
+    def apply(self, est: NavEstimate | None) -> NavEstimate | None:
+        """``est`` with the wind at its stamp (the latest update's, or from :attr:`history` for an earlier stamp)."""
+        if est is None:
+            return None
+        if self.keep_history and self.history_ns and est.stamp_ns < self.history_ns[-1]:
+            i = max(0, bisect.bisect_right(self.history_ns, est.stamp_ns) - 1)
+            wind, cov = self.history[i]
+        else:
+            wind, cov = self.observer.wind_at(est.stamp_ns)
+        return dataclasses.replace(est, wind_E_mps=wind, cov_wind=cov)
+
+    def drain_events(self) -> list:
+        events, self.observer.events = self.observer.events, []
+        return events
 
 
 def nav_estimate(st: KeyframeState, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, stamp_ns: int, relative_valid: bool) -> NavEstimate:

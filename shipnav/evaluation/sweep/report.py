@@ -30,7 +30,8 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
     not yet run), ``outcomes`` counts, ``success`` = landings / n_runs with its Wilson 95%
     interval, touchdown ``horizontal_error_m`` and ``vertical_speed_mps`` percentiles over
     the runs that touched the deck (landed, crashed or missed), and per-phase RMS pooled
-    over runs (:func:`~shipnav.evaluation.metrics.aggregate_phase_rms`). Records of runs
+    over runs (:func:`~shipnav.evaluation.metrics.aggregate_phase_rms`), as is the wind estimate's RMS per
+    horizontal axis (``wind_rms_mps``: ``east``, ``north``). Records of runs
     outside the plan (an earlier, larger sweep in the same directory) are left out.
     """
     by_id = {r["run_id"]: r for r in records}  # a later record of a run (retried) supersedes an earlier one
@@ -57,6 +58,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
             stage_c = aggregate_phase_rms({"stage_c": (r.get("rms") or {}).get(p) or {}} for r in ok for p in STAGE_C).get("stage_c", {})
             transients = [r["switch_transient"] for r in ok if (r.get("switch_transient") or {}).get("peak_m") is not None]
             settled = [t["settling_s"] for t in transients if t.get("settling_s") is not None]
+            wind = aggregate_phase_rms({"wind": {k: (r.get("wind_rms_mps") or {}).get(k) for k in ("east", "north")}} for r in ok).get("wind", {})
             sim_s, cpu_s = sum(r.get("sim_time_s") or 0.0 for r in ok), sum(r.get("cpu_time_s") or 0.0 for r in ok)
             groups.append(
                 {
@@ -84,6 +86,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
                         "settled": len(settled),
                         "settling_s": percentiles(settled),
                     },
+                    "wind_rms_mps": {k: v.to_dict() for k, v in wind.items()},
                     "wall_time_s_mean": (sum(r["wall_time_s"] for r in ok) / n) if n else None,
                     "realtime_factor_cpu": (sim_s / cpu_s) if cpu_s > 0 else None,
                     "realtime_factor_wall_mean": (sum(r["sim_time_s"] / r["wall_time_s"] for r in ok if r.get("wall_time_s")) / n)
@@ -192,8 +195,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "tracking-error peak and settling below 0.5 m; speed: simulated seconds per CPU second.",
         "",
         "| estimator | condition | stage-C relative estimate | stage-C relative GPS | stage-C tracking "
-        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | x real time (CPU) |",
-        "| --- | --- | --- | --- | --- | --- | --- | ---: |",
+        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | x real time (CPU) | wind RMS E / N (m/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | ---: | --- |",
     ]
     for g in summary["groups"]:
         sc, st = g.get("rms_stage_c") or {}, g.get("switch_transient") or {}
@@ -201,7 +204,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         peak, settle = st.get("peak_m") or {}, st.get("settling_s") or {}
         lines.append(
             f"| {g['estimator']} | {g['condition_id']} | {' | '.join(cells)} | {_f(peak.get('p50'))} / {_f(peak.get('p95'))} "
-            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_f(g.get('realtime_factor_cpu'), '.1f')} |"
+            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_f(g.get('realtime_factor_cpu'), '.1f')} "
+            f"| {_f(((g.get('wind_rms_mps') or {}).get('east') or {}).get('pooled'), '.2f')} / "
+            f"{_f(((g.get('wind_rms_mps') or {}).get('north') or {}).get('pooled'), '.2f')} |"
         )
     if summary.get("paired"):
         lines += [
