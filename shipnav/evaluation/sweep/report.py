@@ -18,6 +18,7 @@ from shipnav.evaluation.atomic import replacing, write_text_atomic
 from shipnav.evaluation.metrics import aggregate_phase_rms, mean_interval, paired_difference_interval, percentiles, wilson_interval
 from shipnav.evaluation.sweep.plan import SweepPlan, json_value, spec_json
 from shipnav.evaluation.sweep.results import RESULTS_FILE, SUCCESS_PNG, SUMMARY_JSON, SUMMARY_MD
+from shipnav.metrics_core import pool_nees
 from shipnav.overrides import canonical
 
 __all__ = ["plot_success_rate", "summarize", "summary_markdown", "write_summary"]
@@ -86,6 +87,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
                         "settled": len(settled),
                         "settling_s": percentiles(settled),
                     },
+                    "nees": {key: pool_nees([(r.get("nees") or {}).get(key) or {} for r in ok]) for key in NEES_KEYS},
                     "wind_rms_mps": {k: v.to_dict() for k, v in wind.items()},
                     "wall_time_s_mean": (sum(r["wall_time_s"] for r in ok) / n) if n else None,
                     "realtime_factor_cpu": (sim_s / cpu_s) if cpu_s > 0 else None,
@@ -99,6 +101,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
 
 
 STAGE_C = ("track", "descend")  # the phases under relative control: the paper's stage C
+NEES_KEYS = ("relative_position", "quad_position")  # the run summary's ``nees`` entries
 
 
 def _paired(plan: SweepPlan, by_seed: dict[tuple[str, str], dict[int, dict[str, Any]]]) -> list[dict[str, Any]]:
@@ -151,6 +154,12 @@ def _f(value: float | None, fmt: str = ".2f") -> str:
     return "-" if value is None else format(value, fmt)
 
 
+def _nees_cell(group: dict[str, Any]) -> str:
+    """The pooled mean NEES of the relative and the quadrotor position, ``-`` where a run has none."""
+    nees = group.get("nees") or {}
+    return " / ".join(_f((nees.get(k) or {}).get("mean")) for k in NEES_KEYS)
+
+
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The summary as markdown: a success/touchdown table and a per-phase RMS table."""
     sweep = summary["sweep"]
@@ -195,8 +204,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "tracking-error peak and settling below 0.5 m; speed: simulated seconds per CPU second.",
         "",
         "| estimator | condition | stage-C relative estimate | stage-C relative GPS | stage-C tracking "
-        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | x real time (CPU) | wind RMS E / N (m/s) |",
-        "| --- | --- | --- | --- | --- | --- | --- | ---: | --- |",
+        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | NEES relative / quadrotor (3 dof) | x real time (CPU) "
+        "| wind RMS E / N (m/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | ---: | --- |",
     ]
     for g in summary["groups"]:
         sc, st = g.get("rms_stage_c") or {}, g.get("switch_transient") or {}
@@ -204,7 +214,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         peak, settle = st.get("peak_m") or {}, st.get("settling_s") or {}
         lines.append(
             f"| {g['estimator']} | {g['condition_id']} | {' | '.join(cells)} | {_f(peak.get('p50'))} / {_f(peak.get('p95'))} "
-            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_f(g.get('realtime_factor_cpu'), '.1f')} "
+            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_nees_cell(g)} "
+            f"| {_f(g.get('realtime_factor_cpu'), '.1f')} "
             f"| {_f(((g.get('wind_rms_mps') or {}).get('east') or {}).get('pooled'), '.2f')} / "
             f"{_f(((g.get('wind_rms_mps') or {}).get('north') or {}).get('pooled'), '.2f')} |"
         )
