@@ -7,7 +7,7 @@ import math
 import gtsam
 import numpy as np
 
-__all__ = ["FixedLagSolver", "SmootherError", "first_line"]
+__all__ = ["FixedLagSolver", "SmootherError", "SmootherEstimate", "first_line"]
 
 
 class SmootherError(RuntimeError):
@@ -38,6 +38,36 @@ def _threshold_map(angle: float, metres: float) -> gtsam.ISAM2ThresholdMap:
     return thresholds
 
 
+class SmootherEstimate:
+    """The smoother's current estimate, read one variable at a time (the subset of ``gtsam.Values`` the builder reads).
+
+    ``calculateEstimate()`` retracts and copies every variable of the window (about 500) at each update, though
+    the builder reads a keyframe or two; each accessor here retracts one variable, with the same arithmetic. A view,
+    not a copy: valid until the smoother's next update (the builder replaces it at every update).
+    """
+
+    __slots__ = ("_isam", "_smoother")
+
+    def __init__(self, smoother: gtsam.IncrementalFixedLagSmoother) -> None:
+        self._smoother = smoother
+        self._isam = smoother.getISAM2()
+
+    def exists(self, key: int) -> bool:
+        return self._isam.valueExists(key)
+
+    def atPose3(self, key: int) -> gtsam.Pose3:  # noqa: N802 (gtsam.Values' names)
+        return self._smoother.calculateEstimatePose3(key)
+
+    def atVector(self, key: int) -> np.ndarray:  # noqa: N802
+        return self._smoother.calculateEstimateVector(key)
+
+    def atConstantBias(self, key: int) -> gtsam.imuBias.ConstantBias:  # noqa: N802
+        return self._smoother.calculateEstimateConstantBias(key)
+
+    def atDouble(self, key: int) -> float:  # noqa: N802
+        return self._smoother.calculateEstimateDouble(key)
+
+
 class FixedLagSolver:
     """GTSAM's incremental fixed-lag smoother (ISAM2 + marginalisation), QR factorisation.
 
@@ -66,12 +96,13 @@ class FixedLagSolver:
         self.smoother = gtsam.IncrementalFixedLagSmoother(lag_s + quantum_s, params)
         self.lag_s = lag_s
 
-    def update(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, stamps_s: dict[int, float]) -> gtsam.Values:
+    def update(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, stamps_s: dict[int, float]) -> SmootherEstimate:
+        """Add the factors and values (each key with its stamp, s) and update; the estimate after it."""
         q = self.quantum_s
         quantised = {key: math.floor(t / q) * q for key, t in stamps_s.items()}
         try:
             self.smoother.update(graph, values, quantised)
-            return self.smoother.calculateEstimate()
+            return SmootherEstimate(self.smoother)
         except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException and friends
             raise SmootherError(first_line(exc)) from None
 
