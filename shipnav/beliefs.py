@@ -27,6 +27,7 @@ import dataclasses
 from typing import Any
 
 from shipnav.config import (
+    BaroConfig,
     ControlConfig,
     EstimatorConfig,
     GpsConfig,
@@ -61,6 +62,7 @@ WORLD_SECTIONS: dict[str, type] = {
     "imu": ImuConfig,
     "gps": GpsConfig,
     "ship_gps": GpsConfig,
+    "baro": BaroConfig,
     "initial": InitialConfig,
     "sim": SimConfig,
 }
@@ -79,6 +81,7 @@ _BELIEF_SECTION_HINT = {
     "imu": "[estimator.sensors]",
     "gps": "[estimator.sensors] gps_*",
     "ship_gps": "[estimator.sensors] ship_gps_*",
+    "baro": "[estimator.sensors] baro_*",
     "tag": "[estimator.sensors] tag_* (fgo) or [estimator.ekf] tag_* (ekf)",
     "ship": "[estimator.fgo] (pad_offset_M_m, deck_tilt_*, deck_heave_*)",
 }
@@ -93,7 +96,7 @@ _WORLD_SECTION_HINT = {
 }
 _BELIEF_SECTION_WORLD = {
     "vehicle": "[quadrotor]",
-    "estimator": "[imu], [gps], [ship_gps], [tag] and [ship.deck]",
+    "estimator": "[imu], [gps], [ship_gps], [baro], [tag] and [ship.deck]",
     "control": "no world counterpart (the simulated autopilot flies [inner_loop])",
     "mission": "no world counterpart (the simulator does not fly the mission)",
 }

@@ -19,6 +19,7 @@ from typing import Any
 from shipnav.errors import ConfigError
 
 __all__ = [
+    "BaroConfig",
     "CameraConfig",
     "ControlConfig",
     "DatumConfig",
@@ -279,6 +280,22 @@ class GpsConfig(Section):
 
 
 @dataclass(frozen=True, slots=True)
+class BaroConfig(Section):
+    """[baro]: the quadrotor's barometer, static pressure from the ISA atmosphere (shipnav.atmosphere) at the altitude
+    plus a first-order Gauss-Markov drift and white noise, both in metres of altitude (no ground effect near the deck)."""
+
+    enabled: bool = param(True, "the barometer reports at all")
+    rate_hz: float = param(25.0, "sample rate", gt=0.0, limit_le=1000.0)
+    noise_std_m: float = param(0.2, "white noise, as metres of altitude", ge=0.0)
+    drift_std_m: float = param(1.0, "steady-state std of the Gauss-Markov drift, m of altitude", ge=0.0)
+    drift_tau_s: float = param(120.0, "correlation time of the drift", gt=0.0)
+    initial_drift_m: float | None = param(None, "drift at t = 0, m; unset draws it from the stationary distribution")
+    sea_level_pressure_pa: float = param(
+        101325.0, "the day's pressure at sea level (QNH), Pa; the ISA standard is 101325", gt=50000.0, lt=120000.0
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class PadTagConfig(Section):
     """[[tag.pad]]: one AprilTag of the landing pad, on the deck (frame M, z up)."""
 
@@ -477,6 +494,14 @@ class EkfConfig(Section):
         0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0
     )
     max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
+    vertical_accel_noise_std_mps2: float = param(
+        0.5, "vertical process noise of the quadrotor inertial filter, (m/s^2)/sqrt(Hz) like accel_noise_std_mps2", gt=0.0
+    )
+    accel_bias_walk_std_mps2: float = param(
+        1e-4,
+        "random walk of the quadrotor filter's accelerometer bias states, m/s^2/sqrt(s) (start: [estimator.sensors] accel_bias_std_mps2)",
+        gt=0.0,
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -500,6 +525,9 @@ class SensorBeliefsConfig(Section):
     ship_gps_velocity_noise_std_mps: float = param(0.1, "ship GPS white velocity noise (when it reports velocity)", ge=0.0)
     tag_position_noise_std_m: float = param(0.03, "std of a tag's relative position (fgo)", ge=0.0)
     tag_attitude_noise_std_deg: float = param(1.0, "std of a tag's relative attitude (fgo)", ge=0.0)
+    baro_noise_std_m: float = param(0.2, "barometer white noise, m of altitude", ge=0.0)
+    baro_drift_std_m: float = param(1.0, "barometer drift steady-state std, m of altitude (its zero is unknown: estimated)", ge=0.0)
+    baro_drift_tau_s: float = param(120.0, "barometer drift correlation time", gt=0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -666,6 +694,7 @@ class Scenario(Section):
     imu: ImuConfig = param(ImuConfig, "IMU")
     gps: GpsConfig = param(GpsConfig, "quadrotor GPS")
     ship_gps: GpsConfig = param(GpsConfig, "ship GPS")
+    baro: BaroConfig = param(BaroConfig, "quadrotor barometer")
     tag: TagConfig = param(TagConfig, "AprilTags and the synthetic detector")
     camera: CameraConfig = param(CameraConfig, "camera")
     initial: InitialConfig = param(InitialConfig, "initial conditions")

@@ -22,6 +22,7 @@ from shipnav.frames import Transform
 
 __all__ = [
     "AttitudeCommand",
+    "BaroPressure",
     "CameraImage",
     "CameraInfo",
     "EstimatorEvent",
@@ -106,6 +107,18 @@ class GpsVelocity:
     source: GpsSource
     v_E_mps: np.ndarray
     cov_m2ps2: np.ndarray = _zeros(3, 3)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class BaroPressure:
+    """A barometer's static pressure, Pa, with its variance, Pa^2 (0: unknown), as ``sensor_msgs/FluidPressure``.
+
+    The altitude it stands for is :func:`shipnav.atmosphere.altitude_from_pressure`.
+    """
+
+    stamp_ns: int
+    pressure_pa: float
+    variance_pa2: float = 0.0
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -267,6 +280,7 @@ Record = (
     ImuSample
     | GpsFix
     | GpsVelocity
+    | BaroPressure
     | TagDetections
     | CameraInfo
     | CameraImage

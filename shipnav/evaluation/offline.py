@@ -40,13 +40,24 @@ from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.io.topic_maps import load_topic_map
 from shipnav.io.ulog import UlogReader
 from shipnav.overrides import apply_override
-from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsSource, GpsVelocity, ImuSample, NavEstimate, TagDetections
+from shipnav.records import (
+    NS_PER_S,
+    BaroPressure,
+    CameraInfo,
+    EstimatorEvent,
+    GpsFix,
+    GpsSource,
+    GpsVelocity,
+    ImuSample,
+    NavEstimate,
+    TagDetections,
+)
 from shipnav.vision.pipeline import Redetector
 
 __all__ = ["OfflineResult", "load_topic_map", "replay", "run_estimator_over_log", "scenario_of"]
 
-_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, TagDetections, CameraInfo)
-_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info")
+_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, BaroPressure, TagDetections, CameraInfo)
+_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "baro", "tag", "camera_info")
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,6 +10,7 @@ One :class:`RecordAssembler` per read of a log (both ROS readers use it):
   has any (``px4_msgs/SensorCombined``), takes the latest attitude of the ``attitude`` role;
   samples before the first attitude, or with no attitude topic, are dropped and counted;
 - GPS fixes with NO_FIX status (NavSatFix ``status = -1``; px4 ``fix_type < 3``) are dropped and counted;
+- barometer readings whose pressure is not a positive finite number (NaN, 0) are dropped and counted;
 - per topic, a stamp equal to the previous one (duplicate) or earlier (out of order) is dropped
   and counted; stamps behind another topic's latest by more than 0.5 s are used and counted;
 - gaps (IMU over 0.5 s, other topics over 5 s) are counted; a clock at Unix time is used as it is.
@@ -20,19 +21,20 @@ expose as ``dropped`` and ``shipnav estimate`` writes as events.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from shipnav.io.ros_convert import FRAME_BASE, attitude_of
-from shipnav.records import NS_PER_S, GpsFix, ImuSample, Record
+from shipnav.records import NS_PER_S, BaroPressure, GpsFix, ImuSample, Record
 
 __all__ = ["RecordAssembler", "imu_rotation_from_rpy_deg", "reading_plan", "static_rotations"]
 
 _GAP_NS = {"imu": NS_PER_S // 2}
 _GAP_DEFAULT_NS = 5 * NS_PER_S
 _BEHIND_NS = NS_PER_S // 2
-_CHECKED = frozenset({"imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel"})
+_CHECKED = frozenset({"imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "baro"})
 
 
 def reading_plan(present: dict[str, str], by_topic: dict[str, str], topic_map: dict[str, str] | None) -> tuple[str | None, bool]:
@@ -127,6 +129,9 @@ class RecordAssembler:
             record = self._imu(record, topic, frame_id)
             if record is None:
                 return None
+        elif isinstance(record, BaroPressure) and not (math.isfinite(record.pressure_pa) and record.pressure_pa > 0.0):
+            self._count(f"barometer readings without a positive finite pressure on {topic}")
+            return None
         stamp = record.stamp_ns
         last = self._last.get(topic)
         if last is not None:

@@ -29,6 +29,7 @@ from shipnav.io.ros_types import typestore
 from shipnav.records import (
     NS_PER_S,
     AttitudeCommand,
+    BaroPressure,
     CameraImage,
     CameraInfo,
     EstimatorEvent,
@@ -73,6 +74,7 @@ FRAME_CAMERA = "camera"
 FRAME_PAD = "pad"
 FRAME_GPS = "gps"
 FRAME_SHIP_GPS = "ship_gps"
+FRAME_BARO = "baro"
 
 #: role -> default topic of the records the reader turns back into records.
 ROLE_TOPICS: dict[str, str] = {
@@ -81,6 +83,7 @@ ROLE_TOPICS: dict[str, str] = {
     "ship_gps": "/ship/gps/fix",
     "gps_vel": "/gps/vel",
     "ship_gps_vel": "/ship/gps/vel",
+    "baro": "/baro/pressure",
     "tag": "/camera/tag_detections",
     "image": "/camera/image/compressed",
     "camera_info": "/camera/camera_info",
@@ -102,6 +105,7 @@ ROLE_TYPES: dict[str, tuple[str, ...]] = {
     "ship_gps": ("sensor_msgs/msg/NavSatFix", "px4_msgs/msg/SensorGps", "px4_msgs/msg/VehicleGpsPosition"),
     "gps_vel": ("geometry_msgs/msg/TwistWithCovarianceStamped", "geometry_msgs/msg/TwistStamped"),
     "ship_gps_vel": ("geometry_msgs/msg/TwistWithCovarianceStamped",),
+    "baro": ("sensor_msgs/msg/FluidPressure", "px4_msgs/msg/VehicleAirData", "px4_msgs/msg/SensorBaro"),
     "tag": ("shipnav_msgs/msg/TagDetectionArray", "apriltag_msgs/msg/AprilTagDetectionArray"),
     "image": ("sensor_msgs/msg/CompressedImage",),
     "camera_info": ("sensor_msgs/msg/CameraInfo",),
@@ -290,6 +294,18 @@ def _enc_gps_vel(r: GpsVelocity, topic: str | None) -> list[Encoded]:
     )
     default = ROLE_TOPICS["gps_vel" if r.source is GpsSource.QUAD else "ship_gps_vel"]
     return [(topic or default, msgtype, stamp, stamp, data)]
+
+
+_FLUID = "sensor_msgs/msg/FluidPressure"
+
+
+def _enc_baro(r: BaroPressure, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "BaroPressure")
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(_FLUID, (FRAME_BARO,)).pack(
+        CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_BARO), float(r.pressure_pa), float(r.variance_pa2)
+    )
+    return [(topic or ROLE_TOPICS["baro"], _FLUID, stamp, stamp, data)]
 
 
 def _apriltag_detection_values(d: TagDetection) -> list[Any]:
@@ -555,6 +571,7 @@ _ENCODERS: dict[type, Callable[[Any, str | None], list[Encoded]]] = {
     ImuSample: _enc_imu,
     GpsFix: _enc_gps_fix,
     GpsVelocity: _enc_gps_vel,
+    BaroPressure: _enc_baro,
     TagDetections: _enc_tags,
     CameraImage: _enc_image,
     CameraInfo: _enc_camera_info,
@@ -659,6 +676,10 @@ def _dec_gps_vel(source: GpsSource) -> Callable[[Any, int, int], GpsVelocity]:
         return GpsVelocity(stamp_ns=stamp, source=source, v_E_mps=_xyz(m.twist.twist.linear), cov_m2ps2=cov[:3, :3].copy())
 
     return dec
+
+
+def _dec_baro(m: Any, log_ns: int, pub_ns: int) -> BaroPressure:
+    return BaroPressure(stamp_ns=ns_from_time(m.header.stamp), pressure_pa=float(m.fluid_pressure), variance_pa2=float(m.variance))
 
 
 def _points(value: Any, n: int) -> np.ndarray:
@@ -823,6 +844,12 @@ def _dec_px4_gps(source: GpsSource) -> Callable[[Any, int, int], GpsFix]:
     return dec
 
 
+def _dec_px4_baro(m: Any, log_ns: int, pub_ns: int) -> BaroPressure:
+    """``px4_msgs/VehicleAirData`` (``baro_pressure_pa``) or ``px4_msgs/SensorBaro`` (``pressure``), Pa; variance unknown (0)."""
+    pressure = m.baro_pressure_pa if hasattr(m, "baro_pressure_pa") else m.pressure
+    return BaroPressure(stamp_ns=log_ns, pressure_pa=float(pressure))
+
+
 def attitude_of(msgtype: str, m: Any) -> np.ndarray | None:
     """``R_E_Q`` from a message of the ``attitude`` role; None where it holds no orientation (REP 145)."""
     if msgtype == "px4_msgs/msg/VehicleAttitude":
@@ -842,6 +869,8 @@ def decode_role(role: str, msgtype: str, msg: Any, log_time_ns: int, publish_tim
             return _dec_px4_imu(msg, log_time_ns, publish_time_ns)
         if role in ("gps", "ship_gps"):
             return _dec_px4_gps(GpsSource.QUAD if role == "gps" else GpsSource.SHIP)(msg, log_time_ns, publish_time_ns)
+        if role == "baro":
+            return _dec_px4_baro(msg, log_time_ns, publish_time_ns)
     return _DECODERS[role](msg, log_time_ns, publish_time_ns)
 
 
@@ -851,6 +880,7 @@ _DECODERS: dict[str, Callable[[Any, int, int], Record]] = {
     "ship_gps": _dec_gps_fix(GpsSource.SHIP),
     "gps_vel": _dec_gps_vel(GpsSource.QUAD),
     "ship_gps_vel": _dec_gps_vel(GpsSource.SHIP),
+    "baro": _dec_baro,
     "tag": _dec_tags,
     "image": _dec_image,
     "camera_info": _dec_camera_info,

@@ -17,6 +17,8 @@ Records (:meth:`UlogReader.records`), each role from the first topic of
   (3D fixes only; covariance ``diag(eph^2, eph^2, epv^2)``; altitude above mean sea level, as
   the EKF2 reference and the datum) and, where ``vel_ned_valid``,
   :class:`~shipnav.records.GpsVelocity` in E (std ``s_variance_m_s``, which PX4 logs in m/s);
+- ``baro`` (``vehicle_air_data``, the selected barometer, field ``baro_pressure_pa``, or ``sensor_baro``,
+  field ``pressure``) -> :class:`~shipnav.records.BaroPressure` in Pa (variance unknown, 0), at ``timestamp_sample``;
 - ``quad_truth`` (the simulator's ``vehicle_local_position_groundtruth`` or
   ``vehicle_global_position_groundtruth``, attitude from ``vehicle_attitude_groundtruth``) ->
   :class:`~shipnav.records.QuadTruth` in E around :attr:`UlogReader.datum`. Mapped to
@@ -25,7 +27,8 @@ Records (:meth:`UlogReader.records`), each role from the first topic of
   (:data:`REFERENCE_TOPIC_MAP`).
 
 What the reader leaves out is counted by reason in :attr:`UlogReader.dropped` (GPS without a 3D
-fix, IMU samples outside the attitude report, local positions before EKF2 has a global origin).
+fix, IMU samples outside the attitude report, barometer readings without a positive finite pressure, local
+positions before EKF2 has a global origin).
 NED/FRD values become ENU/FLU through :mod:`shipnav.frames` only.
 
 A file cut short (a message runs past its end: the logger was killed or the copy is incomplete)
@@ -51,7 +54,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from shipnav.errors import LogError
 from shipnav.frames import Datum, R_enu_flu_from_ned_frd, Transform, enu_from_ned, flu_from_frd, geodetic_to_enu
 from shipnav.io.mcap_log import LogInfo, TopicInfo
-from shipnav.records import GpsFix, GpsSource, GpsVelocity, ImuSample, QuadTruth, Record
+from shipnav.records import BaroPressure, GpsFix, GpsSource, GpsVelocity, ImuSample, QuadTruth, Record
 
 __all__ = [
     "REFERENCE_TOPIC_MAP",
@@ -72,6 +75,7 @@ ULOG_ROLE_TOPICS: dict[str, tuple[str, ...]] = {
     "imu": ("sensor_combined", "vehicle_imu"),
     "attitude": ("vehicle_attitude",),
     "gps": ("vehicle_gps_position", "sensor_gps"),
+    "baro": ("vehicle_air_data", "sensor_baro"),
     "quad_truth": ("vehicle_local_position_groundtruth", "vehicle_global_position_groundtruth"),
     "truth_attitude": ("vehicle_attitude_groundtruth",),
 }
@@ -81,6 +85,7 @@ _ROLE_FIELDS: dict[str, tuple[str, ...]] = {
     "imu": ("gyro_rad[0]", "delta_angle[0]"),
     "attitude": ("q[0]",),
     "gps": ("latitude_deg", "lat"),
+    "baro": ("baro_pressure_pa", "pressure"),
     "quad_truth": ("x", "lat"),
     "truth_attitude": ("q[0]",),
 }
@@ -394,7 +399,7 @@ class UlogReader:
             self.dropped[reason] = self.dropped.get(reason, 0) + int(n)
 
     def records(self, topics: Iterable[str] | None = None, topic_map: dict[str, str] | None = None) -> Iterator[Record]:
-        """IMU (with the attitude report), GPS fix and velocity, and truth records, in stamp order.
+        """IMU (with the attitude report), GPS fix and velocity, barometer and truth records, in stamp order.
 
         ``topic_map`` maps a role of :data:`ULOG_ROLE_TOPICS` to a topic (``{"imu": "vehicle_imu/1"}``;
         :data:`REFERENCE_TOPIC_MAP` for EKF2's track as ``quad_truth``); ``topics`` restricts to the roles
@@ -409,11 +414,13 @@ class UlogReader:
 
         self.dropped = {}
         out: list[tuple[int, int, Record]] = []
-        imu, gps, truth = take("imu"), take("gps"), take("quad_truth")
+        imu, gps, baro, truth = take("imu"), take("gps"), take("baro"), take("quad_truth")
         if imu is not None:
             out.extend((r.stamp_ns, 0, r) for r in self._imu_records(imu, self._pick("attitude", topic_map)))
         if gps is not None:
             out.extend((r.stamp_ns, 1, r) for r in self._gps_records(gps))
+        if baro is not None:
+            out.extend((r.stamp_ns, 3, r) for r in self._baro_records(baro))
         if truth is not None:
             out.extend((r.stamp_ns, 2, r) for r in self._truth_records(truth, self._truth_attitude(truth, topic_map)))
         out.sort(key=lambda e: (e[0], e[1]))
@@ -494,6 +501,14 @@ class UlogReader:
             for i in np.flatnonzero(valid):
                 out.append(GpsVelocity(int(t_ns[i]), GpsSource.QUAD, v[i], np.eye(3) * float(std[i]) ** 2))
         return out
+
+    def _baro_records(self, baro: _Series) -> list[BaroPressure]:
+        field = "baro_pressure_pa" if "baro_pressure_pa" in baro.data else "pressure"
+        pressure = baro.col(self.path, field)
+        t_us = baro.stamps_us()
+        ok = np.isfinite(pressure) & (pressure > 0.0)
+        self._drop(f"{baro.key}: readings without a positive finite pressure ({field})", int((~ok).sum()))
+        return [BaroPressure(int(t_us[i]) * 1000, float(pressure[i])) for i in np.flatnonzero(ok)]
 
     def _truth_records(self, pos: _Series, att: _Series | None) -> list[QuadTruth]:
         src = self.path

@@ -13,6 +13,9 @@ sensor owns its numpy Generator; measurements are built from the truth passed in
 - GPS: ``y = P + b_P + eps_P`` reported as latitude/longitude/altitude around the datum,
   ``cov_enu_m2 = diag(sigma_h^2, sigma_h^2, sigma_v^2)``; bias per axis Gauss-Markov
   (horizontal std, horizontal std, vertical std); no fixes during outages (the bias walks on).
+- Barometer: static pressure ``p = p_ISA(h + d + eps)`` (:mod:`shipnav.atmosphere`, the day's sea-level
+  pressure) at the altitude ``h = datum altitude + P_z``, with ``d`` a Gauss-Markov drift and ``eps`` white,
+  both in metres; the reported variance is the white noise's in Pa^2. No ground effect near the deck.
 - AprilTag (synthetic): the pose ``T_C_tag`` of each pad tag (axes of M, origin at the tag
   centre) with position noise in C and a small-rotation attitude noise
   ``R_meas = Exp(eps) R_C_tag``; corners projected from the noisy pose. Seen when all four
@@ -28,12 +31,13 @@ import math
 import numba
 import numpy as np
 
+from shipnav.atmosphere import pressure_from_altitude, pressure_per_metre
 from shipnav.camera import Camera
-from shipnav.config import GpsConfig, ImuConfig, TagConfig
+from shipnav.config import BaroConfig, GpsConfig, ImuConfig, TagConfig
 from shipnav.frames import GRAVITY_MPS2, Datum, Transform, enu_to_geodetic, so3_exp
-from shipnav.records import NS_PER_S, GpsFix, GpsSource, GpsVelocity, ImuSample, TagDetection, TagDetections
+from shipnav.records import NS_PER_S, BaroPressure, GpsFix, GpsSource, GpsVelocity, ImuSample, TagDetection, TagDetections
 
-__all__ = ["GaussMarkov", "GpsSensor", "ImuSensor", "TagSensor", "tag_corners_tag"]
+__all__ = ["BaroSensor", "GaussMarkov", "GpsSensor", "ImuSensor", "TagSensor", "tag_corners_tag"]
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -198,6 +202,32 @@ class GpsSensor:
         if self.cfg.velocity:
             out.append(GpsVelocity(stamp_ns, self.source, v_E + self.cfg.velocity_noise_std_mps * noise[3:], self._vel_cov))
         return out
+
+
+class BaroSensor:
+    """The quadrotor's barometer: static pressure at its altitude, with a Gauss-Markov drift and white noise (metres)."""
+
+    def __init__(self, cfg: BaroConfig, datum: Datum, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self._rng = rng
+        self._alt0 = datum.alt_m
+        initial = None if cfg.initial_drift_m is None else np.array([cfg.initial_drift_m])
+        self.drift = GaussMarkov(np.array([cfg.drift_std_m]), cfg.drift_tau_s, rng, initial)
+        per_m = pressure_per_metre(datum.alt_m, cfg.sea_level_pressure_pa)
+        self._variance_pa2 = (cfg.noise_std_m * per_m) ** 2
+
+    @property
+    def drift_m(self) -> float:
+        return float(self.drift.value[0])
+
+    def sample(self, stamp_ns: int, dt_s: float, up_E_m: float) -> list[BaroPressure]:
+        """The reading at height ``up_E_m`` (E's z) at ``stamp_ns``, ``dt_s`` after the previous one (none when disabled)."""
+        drift = float(self.drift.step(dt_s)[0])
+        noise = self.cfg.noise_std_m * float(self._rng.standard_normal())
+        if not self.cfg.enabled:
+            return []
+        pressure = pressure_from_altitude(self._alt0 + up_E_m + drift + noise, self.cfg.sea_level_pressure_pa)
+        return [BaroPressure(stamp_ns, pressure, self._variance_pa2)]
 
 
 def tag_corners_tag(size_m: float) -> np.ndarray:

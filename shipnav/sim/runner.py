@@ -258,12 +258,14 @@ class _SwitchTransient:
 class _PhaseSamples:
     """The per-tick errors behind the summary's ``rms[phase][metric]`` (NaN where a tick has no value)."""
 
-    METRICS = ("relative_estimate_m", "relative_gps_m", "tracking_m")
+    # height_m: error of the inertial height above the pad the mission flies on in stages A-B (estimated
+    # p_E_Q z - p_E_S z against the truth; both GPS frames' vertical biases included)
+    METRICS = ("relative_estimate_m", "relative_gps_m", "tracking_m", "height_m")
     ORDER = (Phase.RENDEZVOUS, Phase.ACQUIRE, Phase.TRACK, Phase.DESCEND, Phase.ABORT)
 
     def __init__(self) -> None:
         self.phase: list[str] = []
-        self.values: list[tuple[float, float, float]] = []
+        self.values: list[tuple[float, float, float, float]] = []
 
     def add(
         self, phase: Phase, nav: NavEstimate, quad: QuadTruth, ship: ShipTruth, gps_quad: np.ndarray | None, gps_ship: np.ndarray | None
@@ -278,8 +280,9 @@ class _PhaseSamples:
             gps = float(np.hypot(*(d_gps - d_true)))
         if phase in STAGE_C:
             tracking = float(np.hypot(*true_rel[:2]))
+        height = abs(float(nav.p_E_Q[2] - nav.p_E_S[2]) - float(quad.T_E_Q.p[2] - ship.T_E_M.p[2])) if nav.inertial_valid else math.nan
         self.phase.append(phase.value)
-        self.values.append((estimate, gps, tracking))
+        self.values.append((estimate, gps, tracking, height))
 
     def table(self) -> dict[str, dict[str, float | None]]:
         """``{phase: {metric: rms}}`` (:func:`~shipnav.metrics_core.rms_by_phase`) in mission order, phases without a value left out."""

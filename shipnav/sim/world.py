@@ -10,7 +10,7 @@ and is stamped with that step's time. Between two events the physics runs in one
 call with the wind held (the Dryden filter updates at ``sim.wind_rate_hz``).
 
 Random streams (one Generator each, spawned from the seed in this order): wind, ship
-waves, disturbances, IMU, quadrotor GPS, ship GPS, tag detector.
+waves, disturbances, IMU, quadrotor GPS, ship GPS, tag detector, barometer.
 
 Camera: with ``[camera] vision = "rendered"`` each camera tick goes to
 :class:`~shipnav.sim.camera_stream.RenderedCamera` (render, detect, pose, with its own seeded
@@ -42,7 +42,7 @@ from shipnav.errors import UsageError
 from shipnav.frames import Datum, Transform
 from shipnav.metrics_core import TouchdownState, touchdown_state
 from shipnav.models.quadrotor import S_F, S_P, S_Q, S_V, S_W, _deriv, hover_state, params_from_config, rk4_step
-from shipnav.models.sensors import GpsSensor, ImuSensor, TagSensor
+from shipnav.models.sensors import BaroSensor, GpsSensor, ImuSensor, TagSensor
 from shipnav.models.ship import ShipMotion
 from shipnav.models.wind import DrydenGusts
 from shipnav.records import (
@@ -62,7 +62,7 @@ from shipnav.sim.camera_stream import RenderedCamera
 
 __all__ = ["RNG_STREAMS", "Contact", "World"]
 
-RNG_STREAMS = ("wind", "ship", "disturbance", "imu", "gps_quad", "gps_ship", "tag")
+RNG_STREAMS = ("wind", "ship", "disturbance", "imu", "gps_quad", "gps_ship", "tag", "baro")
 _NEAR_DECK_M = 0.3  # below this foot clearance, step the physics one step at a time
 _MAX_CLOSING_MPS = 60.0  # bound on the horizontal closing speed of vehicle and ship
 
@@ -189,6 +189,7 @@ class World:
         self.gps_quad = GpsSensor(scenario.gps, GpsSource.QUAD, datum, rng["gps_quad"])
         self.gps_ship = GpsSensor(scenario.ship_gps, GpsSource.SHIP, datum, rng["gps_ship"])
         self.tags = TagSensor(scenario.tag, self.camera, rng["tag"])
+        self.baro = BaroSensor(scenario.baro, datum, rng["baro"])
         # [camera] vision = "rendered": the camera stream renders and detects instead of TagSensor (sim/camera_stream.py)
         self.rendered = RenderedCamera(scenario, seed, self.camera, self.tags.occluded) if scenario.camera.vision == "rendered" else None
         self._last_imu: ImuSample | None = None
@@ -199,6 +200,7 @@ class World:
             "imu": _Stream(scenario.imu.rate_hz, dt_ns),
             "gps_quad": _Stream(scenario.gps.rate_hz, dt_ns),
             "gps_ship": _Stream(scenario.ship_gps.rate_hz, dt_ns),
+            "baro": _Stream(scenario.baro.rate_hz, dt_ns),
             "camera": _Stream(scenario.camera.rate_hz, dt_ns),
             "truth": _Stream(scenario.sim.truth_rate_hz, dt_ns),
         }
@@ -424,6 +426,9 @@ class World:
             elif name == "gps_ship":
                 ship = self._ship_at(n)
                 records.extend(self.gps_ship.sample(stamp, dt_s, ship.T_E_M.p, ship.v_E_M))
+            elif name == "baro":
+                up_m = float(self._x[S_P + 2]) if self._T_M_Q is None else float(self.quad_truth().T_E_Q.p[2])
+                records.extend(self.baro.sample(stamp, dt_s, up_m))
             elif name == "camera":
                 if self.rendered is None:
                     det = self.tags.detect(stamp, self.quad_truth().T_E_Q, self._ship_at(n).T_E_M)

@@ -10,6 +10,7 @@ import pytest
 from shipnav.frames import Transform, so3_exp
 from shipnav.records import (
     AttitudeCommand,
+    BaroPressure,
     CameraImage,
     CameraInfo,
     EstimatorEvent,
@@ -85,6 +86,7 @@ def make_records(seed: int = 0, seconds: float = 3.0) -> list:
             out.append(GpsFix(t + 7, GpsSource.SHIP, 43.0 + rng.normal() * 1e-3, -80.0 + rng.normal() * 1e-3, rng.normal(), _spd(rng, 3)))
             out.append(GpsVelocity(t + 8, GpsSource.QUAD, rng.normal(size=3), _spd(rng, 3)))
             out.append(GpsVelocity(t + 9, GpsSource.SHIP, rng.normal(size=3), _spd(rng, 3)))
+            out.append(BaroPressure(t + 16, float(rng.uniform(90000.0, 102000.0)), float(rng.uniform(0.0, 10.0))))
             out.append(
                 SensorBiasTruth(t + 10, float(rng.normal()), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3))
             )

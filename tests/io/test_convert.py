@@ -33,7 +33,9 @@ def test_presets_are_shipped_and_listed() -> None:
         "imu": "/fmu/out/sensor_combined",
         "gps": "/fmu/out/vehicle_gps_position",
         "attitude": "/fmu/out/vehicle_attitude",
+        "baro": "/fmu/out/vehicle_air_data",
     }
+    assert load_topic_map("mavros")["baro"] == "/mavros/imu/static_pressure"
     with pytest.raises(ConfigError, match=r"topic map 'nope': no such file, and not a preset \(mavros, px4-dds\)"):
         load_topic_map("nope")
     helps = build_parser()._subparsers._group_actions[0].choices

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,7 @@ from shipnav.records import (
     NavEstimate,
     Phase,
     QuadTruth,
+    Record,
     ShipTruth,
     TagDetection,
     TagDetections,
@@ -67,7 +69,7 @@ def test_round_trip_every_record_type(tmp_path: Path, records: list) -> None:
     got = read_records(path)
     _assert_same(got, _sorted(records))
     assert {type(r).__name__ for r in got} == {type(r).__name__ for r in records}
-    assert len({type(r) for r in records}) == 14  # every record type of shipnav.records
+    assert {type(r) for r in records} == set(typing.get_args(Record))  # every record type of shipnav.records
 
 
 def test_tag_decision_margin_keeps_float32_precision(tmp_path: Path) -> None:
