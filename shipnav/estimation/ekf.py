@@ -1,8 +1,11 @@
 """The ``ekf`` estimator: the paper's architecture (docs/paper.md "Architecture: three stages").
 
 - Stages A-B: :class:`~shipnav.estimation.inertial.QuadInertialFilter` (quadrotor from GPS +
-  IMU) and :class:`~shipnav.estimation.inertial.ShipInertialFilter` (ship GPS antenna,
-  constant velocity), in the ENU frame E.
+  IMU + barometer, with the accelerometer bias and the baro's offset as states) and
+  :class:`~shipnav.estimation.inertial.ShipInertialFilter` (ship GPS antenna, constant
+  velocity), in the ENU frame E. A barometer reading is its pressure altitude
+  (:func:`~shipnav.atmosphere.altitude_from_pressure`) minus the datum's; one whose pressure is
+  not a positive number is skipped and counted in an ``input`` event.
 - Stage C: :class:`~shipnav.estimation.bfi.BfiRelativeFilter`, the BFI relative filter of
   paper eq. 24, from the tag detections and the IMU only; initialised from the first
   detection with the velocity ``R_E_Qp^T (v_E_S - v_E_Q)`` of the inertial filters.
@@ -28,6 +31,7 @@ import math
 
 import numpy as np
 
+from shipnav.atmosphere import altitude_from_pressure
 from shipnav.beliefs import belief_view
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
@@ -37,6 +41,7 @@ from shipnav.estimation.inertial import QuadInertialFilter, ShipInertialFilter
 from shipnav.frames import Datum, geodetic_to_enu
 from shipnav.records import (
     AttitudeCommand,
+    BaroPressure,
     EstimatorEvent,
     GpsFix,
     GpsSource,
@@ -62,13 +67,14 @@ class EkfEstimator:
         scenario = belief_view(scenario)
         self.scenario = scenario
         cfg = scenario.estimator.ekf
-        self.quad = QuadInertialFilter(cfg, GpsModel.quad(scenario.estimator.sensors))
+        self.quad = QuadInertialFilter(cfg, GpsModel.quad(scenario.estimator.sensors), scenario.estimator.sensors)
         self.ship = ShipInertialFilter(cfg, GpsModel.ship(scenario.estimator.sensors))
         self.relative = BfiRelativeFilter.from_scenario(scenario, cfg)
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
+        self._bad_baro = 0
 
     # ---------------------------------------------------------------- input
     def process(self, record: Record) -> None:
@@ -87,8 +93,25 @@ class EkfEstimator:
         elif isinstance(record, GpsVelocity):
             target = self.quad if record.source is GpsSource.QUAD else self.ship
             target.process_velocity(record.stamp_ns, record.v_E_mps, record.cov_m2ps2)
+        elif isinstance(record, BaroPressure):
+            self._process_baro(record)
         elif isinstance(record, AttitudeCommand):
             self.relative.process_thrust(record.thrust_N)
+
+    def _process_baro(self, record: BaroPressure) -> None:
+        altitude = altitude_from_pressure(record.pressure_pa)
+        if not math.isfinite(altitude):
+            self._bad_baro += 1
+            self._events.append(
+                EstimatorEvent(
+                    record.stamp_ns,
+                    "ekf",
+                    "input",
+                    f"baro: pressure {record.pressure_pa!r} Pa is not a positive number: skipped ({self._bad_baro} so far)",
+                )
+            )
+            return
+        self.quad.process_baro(record.stamp_ns, altitude - self.datum.alt_m)
 
     def _velocity_prior(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
         """``v_Qp_M = R_E_Qp^T (v_E_S - v_E_Q)`` from the inertial filters, rotated by the reported
@@ -99,8 +122,8 @@ class EkfEstimator:
         yaw = rpy[2] if rpy is not None else self._yaw_reported
         c, s = math.cos(yaw), math.sin(yaw)
         R_Qp_E = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        v = R_Qp_E @ (self.ship.kf.x[3:] - self.quad.kf.x[3:])
-        cov = R_Qp_E @ (self.ship.kf.P[3:, 3:] + self.quad.kf.P[3:, 3:]) @ R_Qp_E.T
+        v = R_Qp_E @ (self.ship.kf.x[3:6] - self.quad.kf.x[3:6])
+        cov = R_Qp_E @ (self.ship.kf.P[3:6, 3:6] + self.quad.kf.P[3:6, 3:6]) @ R_Qp_E.T
         j = np.array([-v[1], v[0], 0.0])
         return v, cov + self._heading_var * np.outer(j, j)
 
@@ -122,7 +145,7 @@ class EkfEstimator:
         return NavEstimate(
             stamp_ns=stamp_ns,
             p_E_Q=xq[:3],
-            v_E_Q=xq[3:],
+            v_E_Q=xq[3:6],
             yaw_rad=self._yaw_reported,
             p_E_S=xs[:3],
             v_E_S=xs[3:],
