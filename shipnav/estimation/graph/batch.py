@@ -30,6 +30,7 @@ from gtsam.symbol_shorthand import X
 
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
+from shipnav.estimation.graph.baro import baro_keys
 from shipnav.estimation.graph.builder import GraphBuilder
 from shipnav.estimation.graph.solver import first_line
 from shipnav.estimation.graph.state import KeyframeState, insert_state, keys_of, state_from_values
@@ -103,7 +104,7 @@ class FgoBatchEstimator:
                 insert_state(values, st, b.lever, update=True)
         ordering = gtsam.Ordering()  # chronological, keyframe by keyframe: a chain, cheaper to eliminate than COLAMD's
         for k in range(b.k_latest + 1):
-            for key in keys_of(k):
+            for key in keys_of(k) + baro_keys(k):
                 if values.exists(key):
                     ordering.push_back(key)
         solved = values

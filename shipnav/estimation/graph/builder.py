@@ -33,6 +33,7 @@ from gtsam.symbol_shorthand import B, G, H, S, V, W, X, Y
 from shipnav.beliefs import belief_view
 from shipnav.config import Scenario
 from shipnav.estimation.graph.attitude import AttitudeReports
+from shipnav.estimation.graph.baro import BaroUnit
 from shipnav.estimation.graph.gps import QuadGps, ShipGps
 from shipnav.estimation.graph.imu import add_imu_between, held_sample, preintegrate
 from shipnav.estimation.graph.noise import GraphNoise, deck_point_M_m, sigmas
@@ -42,7 +43,7 @@ from shipnav.estimation.graph.solver import FixedLagSolver, SmootherError
 from shipnav.estimation.graph.state import NS, KeyframeState, PadLever, insert_state, keys_of, state_from_values
 from shipnav.estimation.graph.tag import TagMeasurement, TagRecord, TagUnit, tag_factor
 from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z
-from shipnav.records import EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
+from shipnav.records import BaroPressure, EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
 
 __all__ = ["GraphBuilder", "PendingFactors"]
 
@@ -90,6 +91,8 @@ class GraphBuilder:
         self.quad_gps = QuadGps(self.noise)
         self.ship_gps = ShipGps(self.noise, self.lever)
         self.attitude = AttitudeReports(self.noise)
+        s = scenario.estimator.sensors
+        self.baro = BaroUnit(s.baro_noise_std_m, s.baro_drift_std_m, s.baro_drift_tau_s, scenario.datum.alt_m)
         self.ship = ShipMotion(self.cfg, self.noise, self.lever, self.dt_ns / NS)
         self.segment_k = 0  # the first keyframe since the last (re)start
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
@@ -170,6 +173,8 @@ class GraphBuilder:
                 self.quad_fix = (record.stamp_ns, z)
             if self.initialized:
                 self.wait_gps.append((record.source, record.stamp_ns, z))
+        elif isinstance(record, BaroPressure):
+            self.baro.add(self, record)
         elif isinstance(record, TagDetections):
             for tag in self.tags.measurements(record):
                 if self.initialized:
@@ -299,6 +304,7 @@ class GraphBuilder:
         for key in keys_of(k):
             self.pending.stamps_s[key] = self.t_s(stamp_ns)
         self.k_latest = k
+        self.baro.start(self, k, state)
         self._add_keyframe_measurements(k, [] if self.last_imu is None else [np.asarray(self.last_imu.R_E_Q_reported, dtype=float)])
         self.pim = gtsam.PreintegratedImuMeasurements(self.noise.imu_params, state.imu_bias)
         self.attitude_reports = []
@@ -336,6 +342,7 @@ class GraphBuilder:
         for key in keys_of(k1):
             self.pending.stamps_s[key] = self.t_s(t1_ns)
         self.k_latest = k1
+        self.baro.on_keyframe(self, k0, k1, dt)
         self.latest = guess
         reports = self.attitude_reports if self.cfg.attitude_reports == "all" else self.attitude_reports[-1:]
         dR = self.pim.deltaRij().matrix()
@@ -391,6 +398,7 @@ class GraphBuilder:
                 continue
             self._add_tag(k, st, tag)
         self.wait_tags = keep_tags
+        self.baro.flush(self)
 
     def _add_tag(self, k: int, st: KeyframeState, tag: TagMeasurement) -> None:
         """Tag factor at keyframe ``k``: ``T_Qk_Mk = T_Qk_Qe T_Qe_Me T_Me_Mk`` (exposure ``e``), gated."""

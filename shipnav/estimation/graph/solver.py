@@ -33,6 +33,7 @@ def _threshold_map(angle: float, metres: float) -> gtsam.ISAM2ThresholdMap:
         ("g", never),
         ("h", never),
         ("y", np.array([angle])),
+        ("a", np.full(1, 1e9)),  # the baro offset (graph/baro.py): linear, never
     ):
         thresholds.insert((symbol, value))
     return thresholds
