@@ -42,6 +42,7 @@ from shipnav.io.ulog import UlogReader, check_imu_rotation
 from shipnav.overrides import apply_override
 from shipnav.records import (
     NS_PER_S,
+    BaroPressure,
     CameraInfo,
     EstimatorEvent,
     GpsFix,
@@ -57,8 +58,8 @@ from shipnav.vision.pipeline import Redetector
 
 __all__ = ["OfflineResult", "load_topic_map", "replay", "run_estimator_over_log", "scenario_of"]
 
-_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, TagDetections, CameraInfo)
-_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info", "target", "target_bearing")
+_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, BaroPressure, TagDetections, CameraInfo)
+_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "baro", "tag", "camera_info", "target", "target_bearing")
 _TARGETS = (TargetPosition, TargetBearing)  # read and counted, not fused
 
 

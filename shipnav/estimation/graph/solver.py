@@ -33,6 +33,7 @@ def _threshold_map(angle: float, metres: float) -> gtsam.ISAM2ThresholdMap:
         ("g", never),
         ("h", never),
         ("y", np.array([angle])),
+        ("a", np.full(1, 1e9)),  # the baro offset (graph/baro.py): linear, never
     ):
         thresholds.insert((symbol, value))
     return thresholds
@@ -55,16 +56,16 @@ class SmootherEstimate:
     def exists(self, key: int) -> bool:
         return self._isam.valueExists(key)
 
-    def atPose3(self, key: int) -> gtsam.Pose3:  # noqa: N802 (gtsam.Values' names)
+    def atPose3(self, key: int) -> gtsam.Pose3:
         return self._smoother.calculateEstimatePose3(key)
 
-    def atVector(self, key: int) -> np.ndarray:  # noqa: N802
+    def atVector(self, key: int) -> np.ndarray:
         return self._smoother.calculateEstimateVector(key)
 
-    def atConstantBias(self, key: int) -> gtsam.imuBias.ConstantBias:  # noqa: N802
+    def atConstantBias(self, key: int) -> gtsam.imuBias.ConstantBias:
         return self._smoother.calculateEstimateConstantBias(key)
 
-    def atDouble(self, key: int) -> float:  # noqa: N802
+    def atDouble(self, key: int) -> float:
         return self._smoother.calculateEstimateDouble(key)
 
 
