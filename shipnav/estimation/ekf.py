@@ -89,7 +89,7 @@ class EkfEstimator:
             self.relative.process_imu(record.stamp_ns, R, record.gyro_Q_radps, record.specific_force_Q_mps2, record.attitude_cov)
             self._yaw_reported = math.atan2(float(R[1, 0]), float(R[0, 0]))
             if self.wind.add_imu(record.stamp_ns, record.specific_force_Q_mps2, R) and self.quad.kf.initialised:
-                self.wind.update(record.stamp_ns, self.quad.kf.x[3:], self.quad.kf.P[3:, 3:])
+                self.wind.update(record.stamp_ns, self.quad.kf.x[3:6], self.quad.kf.P[3:6, 3:6])
         elif isinstance(record, TagDetections):
             if record.detections:
                 self.relative.process_detections(record.stamp_ns, record.detections, self._velocity_prior)

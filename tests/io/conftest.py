@@ -26,6 +26,8 @@ from shipnav.records import (
     ShipTruth,
     TagDetection,
     TagDetections,
+    TargetBearing,
+    TargetPosition,
     WindTruth,
 )
 
@@ -87,6 +89,9 @@ def make_records(seed: int = 0, seconds: float = 3.0) -> list:
             out.append(GpsVelocity(t + 8, GpsSource.QUAD, rng.normal(size=3), _spd(rng, 3)))
             out.append(GpsVelocity(t + 9, GpsSource.SHIP, rng.normal(size=3), _spd(rng, 3)))
             out.append(BaroPressure(t + 16, float(rng.uniform(90000.0, 102000.0)), float(rng.uniform(0.0, 10.0))))
+            out.append(TargetPosition(t + 17, rng.normal(size=3), _spd(rng, 3)))
+            u = rng.normal(size=3)
+            out.append(TargetBearing(t + 18, u / np.linalg.norm(u)))
             out.append(
                 SensorBiasTruth(t + 10, float(rng.normal()), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3))
             )
