@@ -6,8 +6,10 @@ Each DIR is a `shipnav sweep --out DIR` result (its results.jsonl), named in the
 One row per directory, scenario,
 condition and estimator: runs, landed / crashed / timeout / aborted (and missed), touchdown
 horizontal error p95, vertical speed relative to the deck p95 and the largest relative tilt at
-touchdown (over the runs that touched the deck), with the commit, machine and date the table
-was printed on. The sweep command of each row is in docs/wind.md beside it.
+touchdown (over the runs that touched the deck), the wind estimate's RMS per horizontal axis
+(the summary's `wind_rms_mps`, pooled over runs as the sweep does) and the switch transient
+(peak p50, runs settled, settling p50), with the commit, machine and date the table was printed
+on. The sweep command of each row is in docs/wind.md beside it.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from shipnav.evaluation.metrics import percentiles
+from shipnav.evaluation.metrics import aggregate_phase_rms, percentiles
 
 OUTCOMES = ("landed", "crashed", "timeout", "aborted", "missed")
 
@@ -49,12 +51,21 @@ def rows(directory: Path) -> list[str]:
         v = percentiles((t["vertical_speed_mps"] for t in touch), (95.0,))["p95"]
         tilt = max((t["tilt_deg"] for t in touch), default=None)
         cells = " / ".join(str(counts[k]) for k in OUTCOMES)
+        wind = aggregate_phase_rms({"w": {k: (r.get("wind_rms_mps") or {}).get(k) for k in ("east", "north")}} for r in runs).get("w", {})
+        transients = [r["switch_transient"] for r in runs if (r.get("switch_transient") or {}).get("peak_m") is not None]
+        settled = [t["settling_s"] for t in transients if t.get("settling_s") is not None]
+        peak = percentiles((t["peak_m"] for t in transients), (50.0,))["p50"]
+        settling = percentiles(settled, (50.0,))["p50"]
 
         def f(x: float | None, fmt: str = ".2f") -> str:
             return "-" if x is None else format(x, fmt)
 
+        we, wn = (wind[k].pooled if k in wind else None for k in ("east", "north"))
         cond = "" if condition in ("-", "default", scenario) else f" ({condition})"
-        out.append(f"| {directory.name} | {scenario}{cond} | {estimator} | {len(runs)} | {cells} | {f(h)} | {f(v)} | {f(tilt, '.1f')} |")
+        out.append(
+            f"| {directory.name} | {scenario}{cond} | {estimator} | {len(runs)} | {cells} | {f(h)} | {f(v)} | {f(tilt, '.1f')} "
+            f"| {f(we)} / {f(wn)} | {f(peak)} | {len(settled)}/{len(transients)}, {f(settling, '.1f')} |"
+        )
     return out
 
 
@@ -67,9 +78,9 @@ def main(argv: list[str]) -> int:
     print()
     print(
         "| sweep | scenario | estimator | runs | landed / crashed / timeout / aborted / missed | touchdown error p95 (m) "
-        "| vertical speed p95 (m/s) | max tilt (deg) |"
+        "| vertical speed p95 (m/s) | max tilt (deg) | wind RMS E / N (m/s) | switch peak p50 (m) | settled, settling p50 (s) |"
     )
-    print("| --- | --- | --- | ---: | --- | ---: | ---: | ---: |")
+    print("| --- | --- | --- | ---: | --- | ---: | ---: | ---: | --- | ---: | --- |")
     for d in argv:
         for row in rows(Path(d)):
             print(row)

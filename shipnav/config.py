@@ -650,7 +650,7 @@ class WindEstimatorConfig(Section):
 
     enabled: bool = param(True, "run the wind observer (off: the estimate reports no wind, zeros with a huge variance)")
     rate_hz: float = param(10.0, "update rate: the accelerometer is averaged over each 1 / rate_hz", gt=0.0, le=1000.0)
-    gust_std_mps: float = param(1.0, "gust scale: std of the wind's wander about its mean, per horizontal axis", gt=0.0)
+    gust_std_mps: float = param(1.5, "gust scale: std of the wind's wander about its mean, per horizontal axis", gt=0.0)
     gust_tau_s: float = param(5.0, "gust scale: correlation time; the wind is a random walk of intensity 2 gust_std^2 / gust_tau", gt=0.0)
     initial_std_mps: float = param(10.0, "prior std of the horizontal wind, per axis", gt=0.0)
     vertical_std_mps: float = param(0.5, "the vertical wind is held at zero with this std (reported, and a noise of the update)", ge=0.0)

@@ -11,7 +11,11 @@ the model of :mod:`shipnav.models.quadrotor`)
 where ``v_E_Q`` is the host estimator's ground velocity, ``W_E = [w_E, w_N, 0]`` the wind
 (air velocity) and ``b_a`` the horizontal accelerometer bias. A small EKF estimates
 ``x = [w_E, w_N, b_a,x, b_a,y]`` and, when the host cannot see the heading bias (``ekf``),
-``b_psi`` too; ``fgo`` hands it its own heading bias and variance instead.
+``b_psi`` too; ``fgo`` hands it its own heading bias and variance instead. The bias is a
+*consider* state (Schmidt-Kalman: its gain is zero): it stays at zero and only its covariance,
+and its correlation with the wind, are carried. Estimated, it drifted to 5-10 times its prior
+std in gusty wind, absorbing the part of the mean drag that comes from gusts the wind state
+does not track (``-mu/m`` times their variance), and took the wind with it.
 
 - Prediction: a random walk of the wind of intensity ``2 sigma_g^2 / tau_g`` (the gust scale,
   ``[estimator.wind] gust_std_mps``, ``gust_tau_s``), random walks of the biases.
@@ -81,6 +85,7 @@ class WindObserver:
         self._accel_var = sensors.accel_noise_std_mps2**2
         self._model_var = cfg.specific_force_std_mps2**2
         self._att_var = math.radians(sensors.attitude_noise_std_deg) ** 2
+        self._yaw_var = math.radians(sensors.yaw_noise_std_deg) ** 2
         self._wz_var = cfg.vertical_std_mps**2
         self._gate = chi2_gate(cfg.gate_probability, 2)
         self._period_ns = round(1e9 / cfg.rate_hz)
@@ -91,7 +96,7 @@ class WindObserver:
         self._sum = np.zeros(2)
         self._count = 0
         self._window_start_ns: int | None = None
-        self._R_rep = np.eye(3)
+        self._R_sum = np.zeros((3, 3))
 
     # ------------------------------------------------------------------ input
     def add_imu(self, stamp_ns: int, specific_force_Q: np.ndarray, R_E_Q_reported: np.ndarray) -> bool:
@@ -101,8 +106,8 @@ class WindObserver:
         if self._window_start_ns is None:
             self._window_start_ns = stamp_ns
         self._sum += np.asarray(specific_force_Q, dtype=float)[:2]
+        self._R_sum += np.asarray(R_E_Q_reported, dtype=float)
         self._count += 1
-        self._R_rep = np.asarray(R_E_Q_reported, dtype=float)
         return stamp_ns - self._window_start_ns >= self._period_ns - 1
 
     def update(
@@ -119,29 +124,33 @@ class WindObserver:
             return
         f = self._sum / self._count
         n_avg = self._count
+        U, _, Vt = np.linalg.svd(self._R_sum)  # the interval's mean attitude (the nearest rotation to the mean matrix)
+        R_rep = U @ np.diag([1.0, 1.0, float(np.linalg.det(U @ Vt))]) @ Vt
         self._sum = np.zeros(2)
+        self._R_sum = np.zeros((3, 3))
         self._count = 0
         self._window_start_ns = None
         v = np.asarray(v_E_Q, dtype=float)
         Pv = np.asarray(cov_v, dtype=float)
         if not (np.all(np.isfinite(v)) and np.all(np.isfinite(Pv))) or max(Pv[0, 0], Pv[1, 1]) > MAX_VELOCITY_VAR:
             return  # the host's velocity is not known well enough yet
-        R_rep = self._R_rep
         if not self.initialised:
             self._initialise(stamp_ns, f, R_rep, v, heading_bias_rad)
             return
         self._predict(stamp_ns)
         z_var = self._accel_var / n_avg + self._model_var
+        att_var, yaw_var = self._att_var / n_avg, self._yaw_var / n_avg
         x0, P0 = self.x.copy(), self.P
         xi = x0.copy()
         H = np.zeros((2, self.n))
         for _ in range(_ITERATIONS):
-            h, H, R_meas = self._linearise(xi, R_rep, v, Pv, heading_bias_rad, heading_var_rad2, z_var)
+            h, H, R_meas = self._linearise(xi, R_rep, v, Pv, heading_bias_rad, heading_var_rad2 + yaw_var, z_var, att_var)
             S = H @ P0 @ H.T + R_meas
             K = np.linalg.solve(S, H @ P0).T
+            K[2:4, :] = 0.0  # the accelerometer bias is a consider state (Schmidt-Kalman): in the covariance, never updated
             y = f - h - H @ (x0 - xi)
             xi = x0 + K @ y
-        h0, H0, R0 = self._linearise(x0, R_rep, v, Pv, heading_bias_rad, heading_var_rad2, z_var)
+        h0, H0, R0 = self._linearise(x0, R_rep, v, Pv, heading_bias_rad, heading_var_rad2 + yaw_var, z_var, att_var)
         S0 = H0 @ P0 @ H0.T + R0
         r = f - h0
         nis = float(r @ np.linalg.solve(S0, r))
@@ -195,8 +204,10 @@ class WindObserver:
         heading_bias_rad: float,
         heading_var: float,
         z_var: float,
+        att_var: float,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``h(x)``, ``dh/dx`` (2, n) and the measurement noise (2, 2) at ``x``."""
+        """``h(x)``, ``dh/dx`` (2, n) and the measurement noise (2, 2) at ``x``; ``heading_var`` is the yaw's
+        variance that the state does not carry (the reported yaw's noise, and the host's heading variance)."""
         R = self._R_true(x, R_rep, heading_bias_rad)
         va_E = v - np.array([x[0], x[1], 0.0])
         va = R.T @ va_E
@@ -213,9 +224,8 @@ class WindObserver:
         J_v = D @ R.T
         J_att = D @ skew(va)[:, :2]  # roll/pitch error of the reported attitude (right perturbation)
         J_wz = -(D @ R.T[:, 2])
-        R_meas = np.eye(2) * z_var + J_v @ Pv @ J_v.T + self._att_var * (J_att @ J_att.T) + self._wz_var * np.outer(J_wz, J_wz)
-        if not self.estimate_heading:
-            R_meas = R_meas + heading_var * np.outer(J_b, J_b)
+        R_meas = np.eye(2) * z_var + J_v @ Pv @ J_v.T + att_var * (J_att @ J_att.T) + self._wz_var * np.outer(J_wz, J_wz)
+        R_meas = R_meas + heading_var * np.outer(J_b, J_b)
         return h, H, R_meas
 
     def _initialise(self, stamp_ns: int, f: np.ndarray, R_rep: np.ndarray, v: np.ndarray, heading_bias_rad: float) -> None:
