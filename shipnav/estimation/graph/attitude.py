@@ -27,6 +27,8 @@ class AttitudeReports:
     def __init__(self, noise: GraphNoise) -> None:
         self.sigmas = noise.attitude_sigmas
         self.heading_walk_std = noise.heading_walk_std
+        self._report_noise: dict[int, gtsam.noiseModel.Base] = {}  # number of reports -> noise
+        self._walk_noise: dict[float, gtsam.noiseModel.Base] = {}  # dt -> noise
 
     def factor(self, k: int, reports: list[np.ndarray]) -> gtsam.NonlinearFactor | None:
         """The attitude factor at keyframe ``k`` from ``reports`` (``R_E_Q`` at the keyframe), None without one."""
@@ -36,9 +38,14 @@ class AttitudeReports:
         if len(reports) > 1:
             mean = np.mean([gtsam.Rot3.Logmap(gtsam.Rot3(ref.T @ R)) for R in reports], axis=0)
             R_rep = ref @ gtsam.Rot3.Expmap(mean).matrix()
-        noise = sigmas(self.sigmas / math.sqrt(len(reports)))
+        noise = self._report_noise.get(len(reports))
+        if noise is None:
+            noise = self._report_noise[len(reports)] = sigmas(self.sigmas / math.sqrt(len(reports)))
         return heading_attitude_factor(X(k), Y(k), R_rep, noise)
 
     def heading_step(self, k0: int, k1: int, dt: float) -> gtsam.NonlinearFactor:
         """The heading bias's random walk from keyframe ``k0`` to ``k1`` (``dt`` s apart)."""
-        return gtsam.BetweenFactorDouble(Y(k0), Y(k1), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, self.heading_walk_std * math.sqrt(dt)))
+        noise = self._walk_noise.get(dt)
+        if noise is None:
+            noise = self._walk_noise[dt] = gtsam.noiseModel.Isotropic.Sigma(1, self.heading_walk_std * math.sqrt(dt))
+        return gtsam.BetweenFactorDouble(Y(k0), Y(k1), 0.0, noise)

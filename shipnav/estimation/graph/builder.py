@@ -34,7 +34,7 @@ from shipnav.beliefs import belief_view
 from shipnav.config import Scenario
 from shipnav.estimation.graph.attitude import AttitudeReports
 from shipnav.estimation.graph.gps import QuadGps, ShipGps
-from shipnav.estimation.graph.imu import add_imu_between, held_sample, preintegrate
+from shipnav.estimation.graph.imu import add_imu_between, bias_walk_noise, held_sample, preintegrate
 from shipnav.estimation.graph.noise import GraphNoise, deck_point_M_m, sigmas
 from shipnav.estimation.graph.output import nav_estimate
 from shipnav.estimation.graph.ship import ShipMotion
@@ -91,6 +91,8 @@ class GraphBuilder:
         self.ship_gps = ShipGps(self.noise, self.lever)
         self.attitude = AttitudeReports(self.noise)
         self.ship = ShipMotion(self.cfg, self.noise, self.lever, self.dt_ns / NS)
+        self.bias_walk = bias_walk_noise(self.noise, self.dt_ns / NS)  # over one keyframe interval
+        self.imu_horizon_ns = round((self.cfg.lag_s + 1.0) * NS)  # IMU samples kept for late tags
         self.segment_k = 0  # the first keyframe since the last (re)start
         self.relative_timeout_ns = round(scenario.mission.tag_loss_timeout_s * NS)
         self.events: list[EstimatorEvent] = []
@@ -108,6 +110,7 @@ class GraphBuilder:
         self.latest: KeyframeState | None = None
         self.estimate_values = gtsam.Values()
         self.pending = PendingFactors()
+        self.state_cache: dict[int, KeyframeState] = {}  # _state_at's, until the next smoother update or restart
         self.pim: gtsam.PreintegratedImuMeasurements | None = None
         self.pim_start_ns = 0
         self.attitude_reports: list[np.ndarray] = []  # R_E_Q at the latest keyframe from each report since (_add_attitude_report)
@@ -181,7 +184,7 @@ class GraphBuilder:
         if self.first_imu_ns is None:
             self.first_imu_ns = imu.stamp_ns
         self.imu_buffer.append(imu)
-        horizon = round((self.cfg.lag_s + 1.0) * NS)
+        horizon = self.imu_horizon_ns
         while self.imu_buffer and self.imu_buffer[0].stamp_ns < imu.stamp_ns - horizon:
             self.imu_buffer.popleft()
         if not self.initialized:
@@ -281,6 +284,7 @@ class GraphBuilder:
             self.solver = self._new_solver()
             self.estimate_values = gtsam.Values()
             self.pending = PendingFactors()
+            self.state_cache = {}
             k = self.k_latest + 1
             self.t0_ns = stamp_ns - k * self.dt_ns
         state.k, state.stamp_ns = k, stamp_ns
@@ -327,7 +331,7 @@ class GraphBuilder:
             heading_bias=prev.heading_bias,
         )
         g = self.pending.graph
-        add_imu_between(g, k0, k1, self.pim, self.noise, dt)
+        add_imu_between(g, k0, k1, self.pim, self.bias_walk)
         self.ship.add_between(g, k0, k1, self.t_s(prev.stamp_ns), self.t_s(t1_ns), self.segment_k)
         g.add(self.quad_gps.bias_step(k0, k1, dt))
         g.add(self.ship_gps.bias_step(k0, k1, dt))
@@ -356,11 +360,18 @@ class GraphBuilder:
         self._flush_measurements()
 
     def _state_at(self, k: int) -> KeyframeState | None:
+        """Keyframe ``k``'s latest estimate (solved, else its initial value), None outside the window; read-only."""
+        st = self.state_cache.get(k)
+        if st is not None:
+            return st
         if self.estimate_values.exists(X(k)):
-            return state_from_values(self.estimate_values, k, self.kf_stamp(k), self.lever)
-        if self.pending.values.exists(X(k)):
-            return state_from_values(self.pending.values, k, self.kf_stamp(k), self.lever)
-        return None
+            st = state_from_values(self.estimate_values, k, self.kf_stamp(k), self.lever)
+        elif self.pending.values.exists(X(k)):
+            st = state_from_values(self.pending.values, k, self.kf_stamp(k), self.lever)
+        else:
+            return None
+        self.state_cache[k] = st
+        return st
 
     def _flush_measurements(self) -> None:
         """Attach every waiting measurement whose keyframe exists (by exposure time)."""
@@ -425,6 +436,7 @@ class GraphBuilder:
             self._recorded_values.insert(p.values)
         t_start = time.perf_counter()
         try:
+            self.state_cache = {}
             self.estimate_values = self.solver.update(p.graph, p.values, p.stamps_s)
             k = self.k_latest
             st = state_from_values(self.estimate_values, k, self.kf_stamp(k), self.lever)

@@ -30,8 +30,10 @@ class _GaussMarkovBias:
 
     def __init__(self, fix_sigmas: np.ndarray, bias_ss: np.ndarray, tau_s: float) -> None:
         self.fix_sigmas = fix_sigmas
+        self.fix_noise = sigmas(fix_sigmas)  # shared by every fix factor
         self.bias_ss = bias_ss
         self.tau_s = tau_s
+        self._step_noise: dict[float, tuple[float, gtsam.noiseModel.Base]] = {}  # dt -> (phi, noise)
 
     def phi(self, dt: float) -> float:
         """The bias's decay over ``dt`` seconds."""
@@ -39,8 +41,11 @@ class _GaussMarkovBias:
 
     def bias_step(self, k0: int, k1: int, dt: float) -> gtsam.NonlinearFactor:
         """The Gauss-Markov step of the bias from keyframe ``k0`` to ``k1``."""
-        phi = self.phi(dt)
-        return gauss_markov_factor(self.key(k0), self.key(k1), phi, sigmas(self.bias_ss * math.sqrt(1.0 - phi**2)))
+        step = self._step_noise.get(dt)
+        if step is None:  # one noise model per interval (the keyframe interval: built once)
+            phi = self.phi(dt)
+            step = self._step_noise[dt] = (phi, sigmas(self.bias_ss * math.sqrt(1.0 - phi**2)))
+        return gauss_markov_factor(self.key(k0), self.key(k1), *step)
 
 
 class QuadGps(_GaussMarkovBias):
@@ -53,7 +58,7 @@ class QuadGps(_GaussMarkovBias):
 
     def fix_factor(self, k: int, st: KeyframeState, z_E_m: np.ndarray, dt: float) -> gtsam.NonlinearFactor:
         """A fix ``dt`` s after keyframe ``k`` (state ``st``), carried back to it with the quadrotor's velocity."""
-        return gps_bias_factor(X(k), G(k), z_E_m - st.v_E_Q * dt, sigmas(self.fix_sigmas))
+        return gps_bias_factor(X(k), G(k), z_E_m - st.v_E_Q * dt, self.fix_noise)
 
 
 class ShipGps(_GaussMarkovBias):
@@ -68,4 +73,4 @@ class ShipGps(_GaussMarkovBias):
     def fix_factor(self, k: int, st: KeyframeState, z_E_m: np.ndarray, dt: float) -> gtsam.NonlinearFactor:
         """A fix ``dt`` s after keyframe ``k`` (state ``st``), carried back to it with the pad's velocity."""
         v_E_M = st.T_E_M.rotation().matrix() @ st.twist_M[3:]
-        return gps_bias_factor(S(k), H(k), z_E_m - v_E_M * dt, sigmas(self.fix_sigmas), self.lever.r)
+        return gps_bias_factor(S(k), H(k), z_E_m - v_E_M * dt, self.fix_noise, self.lever.r)

@@ -19,7 +19,7 @@ from shipnav.estimation.graph.noise import GraphNoise, sigmas
 from shipnav.estimation.graph.state import NS, KeyframeState
 from shipnav.records import ImuSample
 
-__all__ = ["add_imu_between", "delta_from_pim", "held_sample", "preintegrate"]
+__all__ = ["add_imu_between", "bias_walk_noise", "delta_from_pim", "held_sample", "preintegrate"]
 
 
 def held_sample(prev: ImuSample, cur: ImuSample, integration: str) -> tuple[np.ndarray, np.ndarray]:
@@ -46,12 +46,21 @@ def delta_from_pim(
     return T_E_Q.between(pim.predict(gtsam.NavState(T_E_Q, np.asarray(v_E_Q, dtype=float)), imu_bias).pose())
 
 
+def bias_walk_noise(noise: GraphNoise, dt: float) -> gtsam.noiseModel.Base:
+    """The noise of the IMU bias random walk over ``dt`` seconds."""
+    return sigmas(noise.bias_walk_sigmas * math.sqrt(dt))
+
+
 def add_imu_between(
-    graph: gtsam.NonlinearFactorGraph, k0: int, k1: int, pim: gtsam.PreintegratedImuMeasurements, noise: GraphNoise, dt: float
+    graph: gtsam.NonlinearFactorGraph, k0: int, k1: int, pim: gtsam.PreintegratedImuMeasurements, bias_walk: gtsam.noiseModel.Base
 ) -> None:
-    """The preintegrated IMU factor and the bias random walk from keyframe ``k0`` to ``k1`` (``dt`` s apart)."""
+    """The preintegrated IMU factor and the bias random walk (noise ``bias_walk``, :func:`bias_walk_noise`) from keyframe
+    ``k0`` to ``k1``."""
     graph.add(gtsam.ImuFactor(X(k0), V(k0), X(k1), V(k1), B(k0), pim))
-    graph.add(gtsam.BetweenFactorConstantBias(B(k0), B(k1), gtsam.imuBias.ConstantBias(), sigmas(noise.bias_walk_sigmas * math.sqrt(dt))))
+    graph.add(gtsam.BetweenFactorConstantBias(B(k0), B(k1), _ZERO_BIAS, bias_walk))
+
+
+_ZERO_BIAS = gtsam.imuBias.ConstantBias()
 
 
 def preintegrate(

@@ -24,6 +24,8 @@ from shipnav.estimation.graph.state import PadLever
 
 __all__ = ["ShipMotion"]
 
+_ZERO_TWIST = np.zeros(6)
+
 
 class ShipMotion:
     """The ship's motion factors for keyframes ``dt`` s apart."""
@@ -49,7 +51,7 @@ class ShipMotion:
         """The motion factors from keyframe ``k0`` (at ``t0_s``) to ``k1`` (``t1_s``); the heave oscillator spans
         three keyframes, so it starts one after ``segment_k``, the first keyframe of the graph."""
         graph.add(gtsam.WnoaMotionFactorPose3(gtsam.StateData(S(k0), W(k0), t0_s), gtsam.StateData(S(k1), W(k1), t1_s), self.psd))
-        graph.add(gtsam.PriorFactorVector(W(k1), np.zeros(6), self.twist_prior))
+        graph.add(gtsam.PriorFactorVector(W(k1), _ZERO_TWIST, self.twist_prior))
         if self.deck_tilt is not None:
             graph.add(deck_tilt_factor(S(k0), W(k0), W(k1), *self.deck_tilt))
         if self.heave is not None and k0 > segment_k:
