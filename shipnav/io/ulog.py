@@ -428,13 +428,13 @@ class UlogReader:
         if gps is not None:
             out.extend((r.stamp_ns, 1, r) for r in self._gps_records(gps))
         if baro is not None:
-            out.extend((r.stamp_ns, 5, r) for r in self._baro_records(baro))
+            out.extend((r.stamp_ns, 3, r) for r in self._baro_records(baro))
         if truth is not None:
             out.extend((r.stamp_ns, 2, r) for r in self._truth_records(truth, self._truth_attitude(truth, topic_map)))
         if target is not None:
-            out.extend((r.stamp_ns, 3, r) for r in self._target_records(target))
+            out.extend((r.stamp_ns, 4, r) for r in self._target_records(target))
         if bearing is not None:
-            out.extend((r.stamp_ns, 4, r) for r in self._bearing_records(bearing))
+            out.extend((r.stamp_ns, 5, r) for r in self._bearing_records(bearing))
         out.sort(key=lambda e: (e[0], e[1]))
         return iter([r for _, _, r in out])
 
@@ -514,14 +514,6 @@ class UlogReader:
                 out.append(GpsVelocity(int(t_ns[i]), GpsSource.QUAD, v[i], np.eye(3) * float(std[i]) ** 2))
         return out
 
-    def _baro_records(self, baro: _Series) -> list[BaroPressure]:
-        field = "baro_pressure_pa" if "baro_pressure_pa" in baro.data else "pressure"
-        pressure = baro.col(self.path, field)
-        t_us = baro.stamps_us()
-        ok = np.isfinite(pressure) & (pressure > 0.0)
-        self._drop(f"{baro.key}: readings without a positive finite pressure ({field})", int((~ok).sum()))
-        return [BaroPressure(int(t_us[i]) * 1000, float(pressure[i])) for i in np.flatnonzero(ok)]
-
     def _target_records(self, target: _Series) -> list[TargetPosition]:
         """``landing_target_pose`` (PX4's landing-target estimator): target minus vehicle in NED, where ``rel_pos_valid``;
         PX4 gives the horizontal variances only, the vertical one is NaN."""
@@ -545,6 +537,14 @@ class UlogReader:
         u = ray / np.linalg.norm(ray, axis=1, keepdims=True)
         t_ns = np.asarray(beacon.data["timestamp"], dtype=np.int64) * 1000
         return [TargetBearing(int(t_ns[i]), u[i]) for i in np.flatnonzero(ok)]
+
+    def _baro_records(self, baro: _Series) -> list[BaroPressure]:
+        field = "baro_pressure_pa" if "baro_pressure_pa" in baro.data else "pressure"
+        pressure = baro.col(self.path, field)
+        t_us = baro.stamps_us()
+        ok = np.isfinite(pressure) & (pressure > 0.0)
+        self._drop(f"{baro.key}: readings without a positive finite pressure ({field})", int((~ok).sum()))
+        return [BaroPressure(int(t_us[i]) * 1000, float(pressure[i])) for i in np.flatnonzero(ok)]
 
     def _truth_records(self, pos: _Series, att: _Series | None) -> list[QuadTruth]:
         src = self.path

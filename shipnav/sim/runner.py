@@ -277,11 +277,12 @@ class _PhaseSamples:
 
     def __init__(self) -> None:
         self.phase: list[str] = []
-        self.values: list[tuple[float, float, float, float]] = []
+        self.values: list[tuple[float, float, float]] = []
         self.rel_errors: list[np.ndarray] = []  # where the relative estimate is valid
         self.rel_covs: list[np.ndarray] = []
         self.quad_errors: list[np.ndarray] = []
         self.quad_covs: list[np.ndarray] = []
+        self.values: list[tuple[float, float, float, float]] = []
 
     def add(
         self, phase: Phase, nav: NavEstimate, quad: QuadTruth, ship: ShipTruth, gps_quad: np.ndarray | None, gps_ship: np.ndarray | None
