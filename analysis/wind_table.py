@@ -32,17 +32,25 @@ def _commit() -> str:
         return "unknown"
 
 
-def rows(directory: Path) -> list[str]:
-    groups: dict[tuple[str, str, str], list[dict]] = {}
+def groups(directory: Path) -> list[tuple[tuple[str, str, str], list[dict]]]:
+    """The finished runs of a sweep directory by (scenario, condition, estimator), sorted."""
+    out: dict[tuple[str, str, str], list[dict]] = {}
     with open(directory / "results.jsonl") as fh:
         for line in fh:
             r = json.loads(line)
-            if r.get("status") != "ok":
-                continue
-            key = (r["scenario"], r.get("condition_id") or "-", r["estimator"])
-            groups.setdefault(key, []).append(r)
+            if r.get("status") == "ok":
+                out.setdefault((r["scenario"], r.get("condition_id") or "-", r["estimator"]), []).append(r)
+    return sorted(out.items())
+
+
+def condition_label(scenario: str, condition: str) -> str:
+    """The scenario column's text: the scenario, and the condition where it is one of a grid."""
+    return scenario + ("" if condition in ("-", "default", scenario) else f" ({condition})")
+
+
+def rows(directory: Path) -> list[str]:
     out = []
-    for (scenario, condition, estimator), runs in sorted(groups.items()):
+    for (scenario, condition, estimator), runs in groups(directory):
         counts = {k: sum(1 for r in runs if r["outcome"] == k) for k in OUTCOMES}
         touch = [r["touchdown"] for r in runs if r["touchdown"].get("horizontal_error_m") is not None]
         h = percentiles((t["horizontal_error_m"] for t in touch), (95.0,))["p95"]
@@ -53,8 +61,8 @@ def rows(directory: Path) -> list[str]:
         def f(x: float | None, fmt: str = ".2f") -> str:
             return "-" if x is None else format(x, fmt)
 
-        cond = "" if condition in ("-", "default", scenario) else f" ({condition})"
-        out.append(f"| {directory.name} | {scenario}{cond} | {estimator} | {len(runs)} | {cells} | {f(h)} | {f(v)} | {f(tilt, '.1f')} |")
+        label = condition_label(scenario, condition)
+        out.append(f"| {directory.name} | {label} | {estimator} | {len(runs)} | {cells} | {f(h)} | {f(v)} | {f(tilt, '.1f')} |")
     return out
 
 
