@@ -476,7 +476,28 @@ class EkfConfig(Section):
     min_tag_span_s: float = param(
         0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0
     )
-    max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
+    max_coast_std_m: float = param(
+        0.3, "the relative estimate is reported invalid once its horizontal or vertical position std exceeds this", gt=0.0
+    )
+    deck_heave_period_s: float = param(
+        7.5,
+        "natural period, s, of the damped-oscillator model of the pad's vertical motion (heave plus roll and pitch at the pad) "
+        "in the BFI filter's vertical channel; 0 = no model (the deck's vertical acceleration is white process noise only)",
+        ge=0.0,
+    )
+    deck_heave_damping: float = param(0.3, "damping ratio of that oscillator", gt=0.0)
+    deck_heave_std_m: float = param(
+        0.8, "stationary std of the pad's vertical motion the oscillator expects, m (sea state 4 at a pad 20 m from the centre)", gt=0.0
+    )
+    deck_tilt_periods_s: Vec2 = param(
+        (8.0, 8.0),
+        "natural periods, s, of damped-oscillator models of the deck's tilt about the pad's x (pitch) and y (roll) axes, "
+        "measured by the tags' attitude; 0 = no model (the pad attitude is the last measured one)",
+        ge=0.0,
+        length=2,
+    )
+    deck_tilt_damping: Vec2 = param((0.2, 0.2), "damping ratios of those oscillators (x, y)", gt=0.0, length=2)
+    deck_tilt_std_deg: Vec2 = param((1.0, 3.0), "stationary std of the deck's tilt the oscillators expect (x, y), deg", gt=0.0, length=2)
 
 
 @dataclass(frozen=True, slots=True)

@@ -231,6 +231,13 @@ class NavEstimate:
     heading_bias_var_rad2: float = 0.0
     R_Qp_M: np.ndarray = field(default_factory=lambda: np.eye(3))  # pad attitude in BFI
     inertial_valid: bool = True
+    # the deck's motion for the touchdown, from the estimator's deck model (deck_model False: not estimated, all zero)
+    deck_model: bool = False
+    v_deck_mps: float = 0.0  # the pad's vertical velocity (up; Qp's z is E's)
+    a_deck_mps2: float = 0.0  # its vertical acceleration as the deck model predicts it
+    omega_Qp_M: np.ndarray = _zeros(3)  # the pad's angular velocity resolved in Qp, rad/s
+    alpha_Qp_M: np.ndarray = _zeros(3)  # its angular acceleration as the deck model predicts it, rad/s^2
+    cov_deck: np.ndarray = _zeros(3, 3)  # covariance of [v_deck_mps, omega_Qp_M x, omega_Qp_M y]
 
 
 @dataclass(frozen=True, slots=True, eq=False)

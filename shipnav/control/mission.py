@@ -67,6 +67,11 @@ LEAN_LIMIT_MIN_HEIGHT_M = 4.0  # track_max_lean_deviation_deg applies above this
 COMMIT_CENTRING_HEIGHT_M = 0.5  # the commit's centring tolerance is the footprint fraction at (at most) this height
 HOLD_HEIGHT_STD_M = 0.3  # while holding, the coasting relative height is used while its std is at most this
 LOW_HEIGHT_STD_FRACTION = 0.5  # below twice the wait height, back off once the height std passes this fraction of max_height_std_m
+CONTACT_MAX_S = 1.5  # the deck is predicted at most this far ahead (the time to contact, capped)
+CLOSING_SIGMAS = 2.0  # the closing speed predicted at contact: the descent rate plus this many stds of the relative climb rate
+LOW_BACKOFF_CLIMB_MPS = 2.0  # backing off below twice the wait height: climb this fast in E, whatever the coasting height says
+LOW_BACKOFF_GAIN = 3.0  # 1/s, the gain of that climb-rate loop on the vehicle's own vertical velocity
+LOW_CONE_FRACTION = 0.6  # uncommitted below this fraction of the wait height (the deck came up): the thrust squares up to the deck too
 
 
 @dataclass(frozen=True, slots=True)
@@ -220,22 +225,43 @@ class Mission:
         lean = saturate_norm(self.hold_slow_Qp / GRAVITY_MPS2, math.tan(self.max_tilt))
         return -max(height, 0.0) * taper * lean
 
-    def _window_tilt_deg(self, height: float) -> float:
+    def _time_to_contact(self, height: float) -> float:
+        """Seconds to contact at the committed descent rate, capped at ``CONTACT_MAX_S``."""
+        return min(max(height - self.scn.touchdown.leg_height_m, 0.0) / self.cfg_mission.final_descent_rate_mps, CONTACT_MAX_S)
+
+    def _deck_ahead(self, est: NavEstimate, t_s: float) -> tuple[np.ndarray, float]:
+        """The deck normal (as a tangent ``(n_x / n_z, n_y / n_z)`` in Qp) and the pad's vertical velocity ``t_s`` ahead.
+
+        With the estimator's deck model (``est.deck_model``): ``n(t) = Exp(omega t + alpha t^2 / 2) n`` and
+        ``v_z(t) = v_z + a_z t`` from its rates and accelerations; otherwise the pad attitude's filtered rate of change
+        carried linearly and the deck's climb rate ``v_E_Q.z + v_Qp_M.z`` held."""
+        if not est.deck_model:
+            return self.deck_tan + self.deck_tan_rate * t_s, float(est.v_E_Q[2] + est.v_Qp_M[2])
+        n = np.asarray(est.R_Qp_M, dtype=float)[:, 2]
+        turn = np.asarray(est.omega_Qp_M, dtype=float) * t_s + 0.5 * np.asarray(est.alpha_Qp_M, dtype=float) * t_s * t_s
+        n_t = n + np.cross(turn, n)
+        return n_t[:2] / max(float(n_t[2]), 0.1), float(est.v_deck_mps + est.a_deck_mps2 * t_s)
+
+    def _window_tilt_deg(self, est: NavEstimate, height: float) -> float:
         """Angle between the thrust that holds against the wind now and the deck normal predicted at contact."""
         lean = self.hold_fast_Qp / GRAVITY_MPS2
-        t_c = min(max(height - self.scn.touchdown.leg_height_m, 0.0) / self.cfg_mission.final_descent_rate_mps, 1.5)
-        deck = self.deck_tan + self.deck_tan_rate * t_c
+        deck, _ = self._deck_ahead(est, self._time_to_contact(height))
         a = np.array([lean[0], lean[1], 1.0])
         b = np.array([deck[0], deck[1], 1.0])
         c = float(a @ b) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b)))
         return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
-    def _deck_cone(self, u: np.ndarray, a_z: float) -> np.ndarray:
-        """Clamp the thrust direction ``(u, g + a_z)`` to ``touchdown_max_tilt_deg`` of the estimated deck normal."""
+    def _closing_at_contact(self, est: NavEstimate) -> float:
+        """The closing speed on the deck predicted at contact: the committed descent rate, relative to the deck, plus
+        ``CLOSING_SIGMAS`` stds of the estimated relative climb rate (what the vehicle may be off by, flying on the estimate)."""
+        return self.cfg_mission.final_descent_rate_mps + CLOSING_SIGMAS * math.sqrt(max(float(est.cov_relative[5, 5]), 0.0))
+
+    def _deck_cone(self, u: np.ndarray, a_z: float, deck_tan: np.ndarray) -> np.ndarray:
+        """Clamp the thrust direction ``(u, g + a_z)`` to ``touchdown_max_tilt_deg`` of the deck normal ``deck_tan``."""
         a_up = max(GRAVITY_MPS2 + a_z, 0.2 * GRAVITY_MPS2)
         t = np.array([u[0], u[1], a_up])
         t /= np.linalg.norm(t)
-        n = np.array([self.deck_tan[0], self.deck_tan[1], 1.0])
+        n = np.array([deck_tan[0], deck_tan[1], 1.0])
         n /= np.linalg.norm(n)
         cos_max = math.cos(math.radians(self.cfg_mission.touchdown_max_tilt_deg))
         c = float(t @ n)
@@ -348,10 +374,12 @@ class Mission:
         :meth:`camera_target_Qp`) by more than a fraction of the camera's half footprint at this
         height (``h tan(vfov/2)``), so the small tag stays in view. At the final height (touchdown
         timing, the paper's future work): commit to touchdown only in a quiescent window: the pad
-        that well centred, the estimated deck climb rate ``v_E_Q.z + v_Qp_M.z`` at most
-        ``max_deck_rise_mps`` and at most ``touchdown_max_deck_speed_mps`` in magnitude, and the
-        lean that holds against the wind within ``touchdown_window_tilt_deg`` of the deck normal
-        predicted at contact; once committed, keep going unless :meth:`_waveoff` says otherwise.
+        that well centred, the lean that holds against the wind within ``touchdown_window_tilt_deg``
+        of the deck normal predicted at contact, the pad's vertical speed predicted at contact at
+        most ``max_deck_rise_mps`` and at most ``touchdown_max_deck_speed_mps`` in magnitude
+        (:meth:`_deck_ahead`), and the closing speed predicted at contact at most
+        ``touchdown_waveoff_closing_mps`` (:meth:`_closing_at_contact`); once committed, keep going
+        unless :meth:`_waveoff` says otherwise.
         """
         m = self.cfg_mission
         allowed = max(m.descent_footprint_fraction * max(height, 0.0) * self.tan_half_vfov, 0.05)
@@ -360,41 +388,57 @@ class Mission:
         if self.committed:
             return False
         centred = horizontal_error <= max(m.descent_footprint_fraction * min(height, COMMIT_CENTRING_HEIGHT_M) * self.tan_half_vfov, 0.05)
-        deck_climb = float(est.v_E_Q[2] + est.v_Qp_M[2])
+        t_c = self._time_to_contact(height)
+        _, deck_climb = self._deck_ahead(est, t_c)  # the pad's vertical velocity predicted at contact
+        tilt = self._window_tilt_deg(est, height)
+        closing = self._closing_at_contact(est)
         quiet = (
             math.sqrt(max(float(est.cov_relative[2, 2]), 0.0)) <= m.max_height_std_m  # the height is measured, not coasted
             and deck_climb <= m.max_deck_rise_mps
             and abs(deck_climb) <= m.touchdown_max_deck_speed_mps
-            and self._window_tilt_deg(height) <= m.touchdown_window_tilt_deg
+            and closing <= m.touchdown_waveoff_closing_mps
+            and tilt <= m.touchdown_window_tilt_deg
         )
         self.committed = centred and (not m.touchdown_timing or quiet)
         if self.committed:
             self.committed_ns = est.stamp_ns
             self.note = (
-                f"committed at {height:.2f} m: deck climb {deck_climb:+.2f} m/s, lean {self._window_tilt_deg(height):.1f} deg off the deck"
+                f"committed at {height:.2f} m: deck climb {deck_climb:+.2f} m/s at contact in {t_c:.1f} s, "
+                f"closing {closing:.2f} m/s, lean {tilt:.1f} deg off the deck"
             )
         return not self.committed
 
     def _waveoff(self, est: NavEstimate, height: float, climb: float) -> tuple[Phase, str] | None:
         """Wave off a committed descent, above ``WAVEOFF_MIN_HEIGHT_M``, that would meet the deck outside the limits:
-        closing on the deck faster than ``touchdown_waveoff_closing_mps``, or a lean against the wind more than
+        closing on the deck faster than ``touchdown_waveoff_closing_mps`` (now, or as predicted at contact), the deck
+        predicted to move faster than ``touchdown_max_deck_speed_mps`` at contact, or a lean against the wind more than
         ``WAVEOFF_MARGIN_DEG`` beyond the window's tilt from the predicted deck normal. It climbs back
         ``waveoff_climb_m`` above the final height and waits for the next window."""
         m = self.cfg_mission
         if not m.touchdown_timing or height <= WAVEOFF_MIN_HEIGHT_M:
             return None
-        tilt = self._window_tilt_deg(height)
-        closing = -climb
-        if closing <= m.touchdown_waveoff_closing_mps and tilt <= m.touchdown_window_tilt_deg + WAVEOFF_MARGIN_DEG:
+        tilt = self._window_tilt_deg(est, height)
+        _, deck_climb = self._deck_ahead(est, self._time_to_contact(height))
+        closing = max(-climb, self._closing_at_contact(est))
+        if (
+            closing <= m.touchdown_waveoff_closing_mps
+            and tilt <= m.touchdown_window_tilt_deg + WAVEOFF_MARGIN_DEG
+            and abs(deck_climb) <= m.touchdown_max_deck_speed_mps
+        ):
             return None
         self.committed = False
         self.waveoffs += 1
         self.height_d_m = m.final_descent_height_m + m.waveoff_climb_m
-        return (Phase.DESCEND, f"wave-off {self.waveoffs} at {height:.2f} m: closing {closing:.2f} m/s, lean {tilt:.1f} deg off the deck")
+        return (
+            Phase.DESCEND,
+            f"wave-off {self.waveoffs} at {height:.2f} m: closing {closing:.2f} m/s, deck {deck_climb:+.2f} m/s at contact, "
+            f"lean {tilt:.1f} deg off the deck",
+        )
 
     def _control(self, t_ns: int, est: NavEstimate, height: float, climb: float, dt: float) -> AttitudeCommand:
         m, psi = self.cfg_mission, est.yaw_rad
         climb_d = 0.0
+        low_backoff = False  # climb away from the deck on the vehicle's own vertical velocity (the coasting height is unsure)
         if self.phase == Phase.RENDEZVOUS:
             if self.last_plan_ns is None or t_ns - self.last_plan_ns >= int(REPLAN_PERIOD_S * NS):
                 plan = plan_intercept(est.p_E_Q, est.p_E_S, est.v_E_S, self.cfg_control.approach_speed_mps)
@@ -455,6 +499,7 @@ class Mission:
                 # tag lost low over a heaving deck: back off upwards until it is seen again
                 self.height_d_m = max(self.height_d_m, height) + HOLD_CLIMB_RATE_MPS * dt
                 climb_d = HOLD_CLIMB_RATE_MPS
+                low_backoff = height < 2.0 * m.final_descent_height_m
             elif self.phase == Phase.DESCEND and not self._hold_descent(est, height, horizontal_error):
                 rate = m.final_descent_rate_mps if self.committed else m.descent_rate_mps
                 # committed: descend at the rate relative to the deck, no height error to wind up
@@ -472,7 +517,15 @@ class Mission:
             u = self.hold_slow_Qp + saturate_norm(u - self.hold_slow_Qp, limit)
         u = saturate_norm(u, self.cfg_control.max_horizontal_accel_mps2)
         a_z = self.altitude.update(height, climb, self.height_d_m, climb_d, dt)
-        if self.committed and height <= m.touchdown_flare_height_m:  # the feet meet a tilting deck: square up to it
-            u = self._deck_cone(u, a_z)
+        if self.lost_ns is not None and height < 2.0 * m.final_descent_height_m:
+            low_backoff = True  # the tag lost near the deck: holding on the coast is not safe, climb
+        if low_backoff:
+            a_z = LOW_BACKOFF_GAIN * (LOW_BACKOFF_CLIMB_MPS - float(est.v_E_Q[2]))
+        elif self.phase in (Phase.TRACK, Phase.DESCEND) and est.deck_model:
+            a_z += float(est.a_deck_mps2)  # the height is relative to the deck: move with it (its acceleration, fed forward)
+        low = self.phase == Phase.DESCEND and height < LOW_CONE_FRACTION * m.final_descent_height_m
+        if (self.committed and height <= m.touchdown_flare_height_m) or low:  # the feet meet a tilting deck: square up to it
+            deck_tan, _ = self._deck_ahead(est, self._time_to_contact(height))
+            u = self._deck_cone(u, a_z, deck_tan)
         roll, pitch, thrust = invert_command(u, a_z, self.mass, self.max_tilt)
         return AttitudeCommand(t_ns, roll, pitch, 0.0, thrust)

@@ -45,6 +45,21 @@ state before each; a late detection is inserted where it belongs (splitting the 
 falls in) and everything after it is re-applied. Initialisation (and re-initialisation after
 a tag loss longer than ``tag_loss_timeout_s``): position from the detection, velocity from
 the inertial estimates ``R_E_Qp^T (v_E_S - v_E_Q)`` (a caller-supplied prior).
+
+The deck (``[estimator.ekf] deck_*``, the vehicle's beliefs). The pad's vertical motion (heave,
+and roll and pitch at the pad) is a damped oscillator ``h'' = -w^2 h - 2 zeta w h' + eps`` of its
+height ``h`` about its mean, with the forcing PSD ``4 zeta w^3 sigma_h^2`` that gives the stationary
+std ``sigma_h``; the vertical channel is split into the height of the pad's *mean* above the
+vehicle, ``r = p_z - h``, driven by the vehicle's acceleration alone, and ``h``: the filter state
+is ``[p_x, p_y, r, v_x, v_y, r', h, h', tau_x, tau_x', tau_y, tau_y']`` and a tag measures
+``p_z = r + h``. Without tags the heave is predicted by the oscillator and its variance grows
+towards ``sigma_h^2``, so a coast over a heaving deck reports its height std honestly. The deck's
+tilt ``tau`` (the rotation from level about the pad's x and y axes, ``R_Qp_M = Rz(psi) Exp([tau, 0])``)
+is a damped oscillator per axis too, measured by the pad attitude of each frame. What the filter
+reports (:meth:`BfiRelativeFilter.state_at`) is ``p_Qp_M``, ``v_Qp_M`` (``p_z = r + h``,
+``v_z = r' + h'``), their 6x6 covariance and the pad attitude with the filtered tilt;
+:meth:`BfiRelativeFilter.deck_at` gives the deck's motion (``h'``, ``h''``, tilt rates and
+accelerations) for the touchdown.
 """
 
 from __future__ import annotations
@@ -52,6 +67,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -70,14 +86,36 @@ from shipnav.estimation.common import (
     tag_in_body,
     yaw_rate_from_gyro,
 )
-from shipnav.estimation.inertial import gated_update_block
-from shipnav.frames import GRAVITY_MPS2, Transform
+from shipnav.frames import GRAVITY_MPS2, Transform, rot_z, so3_exp
 from shipnav.records import EstimatorEvent, TagDetection
 
-__all__ = ["BfiRelativeFilter", "VelocityPrior"]
+__all__ = ["BfiRelativeFilter", "DeckMotion", "VelocityPrior"]
 
 _NS = 1e-9
 _STEP, _MEAS, _INIT, _SKIP = 0, 1, 2, 3
+N_STATE = 12
+_R, _H, _TX, _TY = 2, 6, 8, 10  # indices: the pad mean's height, the heave, the tilt about x and about y (each oscillator: value, rate)
+# reported [p, v] = _T @ x
+_T = np.zeros((6, N_STATE))
+for _i in range(6):
+    _T[_i, _i] = 1.0
+_T[2, _H] = 1.0
+_T[5, _H + 1] = 1.0
+# a tag frame measures [p (3), tau_x, tau_y] = _HM @ x
+_HM = np.zeros((5, N_STATE))
+_HM[:3] = _T[:3]
+_HM[3, _TX] = 1.0
+_HM[4, _TY] = 1.0
+
+
+class DeckMotion(NamedTuple):
+    """The deck's motion from the filter's oscillators."""
+
+    v_z_mps: float  # the pad's vertical velocity (up)
+    a_z_mps2: float  # its vertical acceleration
+    omega_Qp: np.ndarray  # its angular velocity in Qp, rad/s
+    alpha_Qp: np.ndarray  # its angular acceleration in Qp, rad/s^2
+    cov: np.ndarray  # covariance of [v_z, omega_x, omega_y]
 
 VelocityPrior = Callable[[int], tuple[np.ndarray, np.ndarray] | None]
 """``stamp_ns -> (v_Qp_M, cov)``: the inertial estimate of the relative velocity, or None."""
@@ -144,6 +182,18 @@ class BfiRelativeFilter:
         self.history_ns = int(cfg.history_s * 1e9)
         qh, qv = cfg.relative_accel_noise_std_mps2**2, cfg.relative_vertical_accel_noise_std_mps2**2
         self._psd = np.array([qh, qh, qv])
+        # the deck oscillators (heave, tilt x, tilt y): rows [omega0, zeta, forcing PSD], and their stationary stds (value, rate)
+        self._osc = np.zeros((3, 3))
+        self._osc_std = np.zeros((3, 2))
+        periods = (cfg.deck_heave_period_s, *cfg.deck_tilt_periods_s)
+        dampings = (cfg.deck_heave_damping, *cfg.deck_tilt_damping)
+        stds = (cfg.deck_heave_std_m, *(math.radians(d) for d in cfg.deck_tilt_std_deg))
+        for k, (period, zeta, std) in enumerate(zip(periods, dampings, stds, strict=True)):
+            if period > 0.0:
+                w0 = 2.0 * math.pi / period
+                self._osc[k] = (w0, zeta, 4.0 * zeta * w0**3 * std**2)
+                self._osc_std[k] = (std, w0 * std)
+        self._tilt_on = bool(self._osc[1, 0] > 0.0 and self._osc[2, 0] > 0.0)
         self._thrust_mode = self.mode == "thrust"
         self._gyro_var = cfg.yaw_rate_noise_std_radps**2
         self._tag_std = cfg.tag_position_std_m
@@ -155,8 +205,8 @@ class BfiRelativeFilter:
         self.attitude = AttitudeBuffer(max(8, int(cfg.history_s * imu_rate_hz * 1.5) + 8))
         self.events: list[EstimatorEvent] = []
         # current state
-        self.x = np.zeros(6)
-        self.P = np.eye(6) * 1e6
+        self.x = np.zeros(N_STATE)  # the internal state (module docstring); state_at reports p_Qp_M, v_Qp_M
+        self.P = np.eye(N_STATE) * 1e6
         self.R_Qp_M = np.eye(3)
         self.stamp_ns: int | None = None
         self.initialised = False
@@ -230,7 +280,9 @@ class BfiRelativeFilter:
     ) -> None:
         """In place: one prediction step of paper eq. 24 (see the module docstring)."""
         if dt > 0.0:
-            _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, self._thrust_mode, self.mu_Q, self.mass_kg, self._psd, self._gyro_var)
+            _propagate_bfi(
+                x, P, R_pad, dt, dpsi, a_in, roll, pitch, self._thrust_mode, self.mu_Q, self.mass_kg, self._psd, self._gyro_var, self._osc
+            )
 
     def _apply(self, entry: list, x: np.ndarray, P: np.ndarray, R_pad: np.ndarray, t_now: int, gate: bool) -> int:
         """Apply one history entry to ``(x, P, R_pad)`` at time ``t_now``; returns the new time."""
@@ -242,20 +294,19 @@ class BfiRelativeFilter:
         if kind == _INIT:
             frame, v0, cov_v = payload
             z, R, R_Qp_M = self._fused(frame, frame.tags)
-            x[:3], x[3:] = z, v0
-            P[:] = 0.0
-            P[:3, :3] = R
-            P[3:, 3:] = cov_v
+            self._initial(x, P, z, R, R_Qp_M, v0, cov_v, frame)
             R_pad[:] = R_Qp_M
             return entry[0]
         if kind == _MEAS:
             frame = payload
             if gate:
                 kept = []
+                p_pred = _T[:3] @ x
+                P_pred = _T[:3] @ P @ _T[:3].T
                 for tag in frame.tags:
                     z_i, R_i = body_to_bfi(tag.p_Q_M, tag.cov_Q_m2, frame.roll, frame.pitch, frame.att_var)
-                    y = z_i - x[:3]
-                    nis = float(y @ np.linalg.solve(P[:3, :3] + R_i, y))
+                    y = z_i - p_pred
+                    nis = float(y @ np.linalg.solve(P_pred + R_i, y))
                     if nis > self._gate:
                         self.events.append(
                             EstimatorEvent(frame.stamp_ns, "ekf.bfi", "gate_reject", f"tag {tag.tag_id}: NIS {nis:.1f} > {self._gate:.1f}")
@@ -271,10 +322,43 @@ class BfiRelativeFilter:
                 frame.fused = self._fused(frame, kept)
                 frame.accepted = len(kept)
             z, R, R_Qp_M = frame.fused
-            gated_update_block(x, P, z, R, 0, math.inf)  # H = [I 0], Joseph form: stays symmetric positive definite
+            if self._tilt_on:
+                zt = np.concatenate([z, _tilt_of(R_Qp_M)])
+                Rt = np.zeros((5, 5))
+                Rt[:3, :3] = R
+                Rt[3, 3] = Rt[4, 4] = self._tilt_var(frame)
+                _update(x, P, zt, Rt, _HM)
+            else:
+                _update(x, P, z, R, _HM[:3])
             R_pad[:] = R_Qp_M
             return entry[0]
         return entry[0]
+
+    def _tilt_var(self, frame: _Frame) -> float:
+        """Variance of the deck tilt measured by a frame: the tag's attitude error and the reported roll/pitch's."""
+        return self._tag_att_std**2 + 0.5 * (frame.att_var[0] + frame.att_var[1])
+
+    def _initial(
+        self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, R_Qp_M: np.ndarray, v0: np.ndarray, cov_v: np.ndarray, frame: _Frame
+    ) -> None:
+        """The state from the first detection: the deck's heave at its stationary spread about 0 (so that ``r + h``
+        has the measurement's variance), the tilt as measured with its rate at the stationary spread."""
+        x[:] = 0.0
+        P[:] = 0.0
+        x[:3], x[3:6] = z, v0
+        P[:3, :3] = R
+        P[3:6, 3:6] = cov_v
+        s_h, s_hd = self._osc_std[0]
+        P[_R, _R] += s_h**2
+        P[_H, _H] = s_h**2
+        P[_R, _H] = P[_H, _R] = -(s_h**2)
+        P[_H + 1, _H + 1] = s_hd**2
+        if self._tilt_on:
+            x[_TX], x[_TY] = _tilt_of(R_Qp_M)
+            var = self._tilt_var(frame)
+            for k, i in ((1, _TX), (2, _TY)):
+                P[i, i] = var
+                P[i + 1, i + 1] = self._osc_std[k, 1] ** 2
 
     @staticmethod
     def _fused(frame: _Frame, tags: Sequence[TagMeasurement]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -357,7 +441,7 @@ class BfiRelativeFilter:
             hist.insert(i, [stamp_ns, _INIT, (frame, np.asarray(v0, float), np.asarray(cov_v, float)), None, None, None])
             del hist[:i]  # nothing before a (re-)initialisation matters any more
             i = 1
-            x, P, R_pad, t = np.zeros(6), np.eye(6), np.eye(3), stamp_ns
+            x, P, R_pad, t = np.zeros(N_STATE), np.eye(N_STATE), np.eye(3), stamp_ns
             self.initialised = True
             self.last_tag_ns = self.init_ns = stamp_ns
             self._rejects = 0
@@ -394,8 +478,8 @@ class BfiRelativeFilter:
         return i
 
     # ---------------------------------------------------------------- output
-    def state_at(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(x, P, R_Qp_M)`` propagated to ``stamp_ns`` with the last IMU input held; the filter is unchanged."""
+    def _internal_at(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The internal ``(x, P, R_pad)`` propagated to ``stamp_ns`` with the last IMU input held; the filter is unchanged."""
         x, P, R_pad = self.x.copy(), self.P.copy(), self.R_Qp_M.copy()
         if self._last is not None and self.stamp_ns is not None and stamp_ns > self.stamp_ns:
             _, yaw_rate, a_in, roll, pitch = self._last
@@ -403,23 +487,71 @@ class BfiRelativeFilter:
             self._propagate(x, P, R_pad, dt, yaw_rate * dt, a_in, roll, pitch)
         return x, P, R_pad
 
+    def _pad_attitude(self, x: np.ndarray, R_pad: np.ndarray) -> np.ndarray:
+        """``R_Qp_M``: the last measured one carried by the yaw, with the filtered tilt when the tilt is modelled."""
+        if not self._tilt_on:
+            return R_pad
+        psi = math.atan2(float(R_pad[1, 0]), float(R_pad[0, 0]))
+        return rot_z(psi) @ so3_exp(np.array([x[_TX], x[_TY], 0.0]))
+
+    def state_at(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, P, R_Qp_M)`` at ``stamp_ns`` (the last IMU input held; the filter is unchanged): ``x = [p_Qp_M, v_Qp_M]``,
+        its 6x6 covariance and the pad attitude."""
+        x, P, R_pad = self._internal_at(stamp_ns)
+        return _T @ x, _T @ P @ _T.T, self._pad_attitude(x, R_pad)
+
+    def deck_at(self, stamp_ns: int) -> DeckMotion:
+        """The deck's motion at ``stamp_ns`` from the oscillators (:class:`DeckMotion`); zeros where a part is not modelled."""
+        x, P, R_pad = self._internal_at(stamp_ns)
+        R = self._pad_attitude(x, R_pad)
+        (w_h, z_h, _), (w_x, z_x, _), (w_y, z_y, _) = self._osc
+        a_z = -(w_h**2) * x[_H] - 2.0 * z_h * w_h * x[_H + 1]
+        omega_M = np.array([x[_TX + 1], x[_TY + 1], 0.0])
+        alpha_M = np.array(
+            [-(w_x**2) * x[_TX] - 2.0 * z_x * w_x * x[_TX + 1], -(w_y**2) * x[_TY] - 2.0 * z_y * w_y * x[_TY + 1], 0.0]
+        )
+        J = np.zeros((3, N_STATE))
+        J[0, _H + 1] = 1.0
+        J[1:, _TX + 1] = R[:2, 0]
+        J[1:, _TY + 1] = R[:2, 1]
+        if not self._tilt_on:
+            omega_M[:], alpha_M[:], J[1:] = 0.0, 0.0, 0.0
+        return DeckMotion(float(x[_H + 1]), float(a_z), R @ omega_M, R @ alpha_M, J @ P @ J.T)
+
     def relative_valid(self, stamp_ns: int, P: np.ndarray) -> bool:
         """A tag was accepted within ``tag_loss_timeout_s`` of ``stamp_ns``, tags have been
         tracked over at least ``min_tag_span_s`` since the initialisation (after a glimpse the
         velocity is still the inertial filters', metres per second off with the heading bias),
-        and the horizontal position std of ``P`` (the state at ``stamp_ns``) is at most
-        ``max_coast_std_m`` (a coast on a poor velocity ends before the timeout)."""
+        and the horizontal and vertical position stds of ``P`` (the reported 6x6 covariance at
+        ``stamp_ns``) are at most ``max_coast_std_m`` (a coast on a poor velocity, or over a
+        heaving deck, ends before the timeout)."""
         if not self.initialised or self.last_tag_ns is None or self.init_ns is None:
             return False
         return (
             stamp_ns - self.last_tag_ns <= self.timeout_ns
             and self.last_tag_ns - self.init_ns >= self._min_span_ns
-            and max(P[0, 0], P[1, 1]) <= self._max_coast_var
+            and max(P[0, 0], P[1, 1], P[2, 2]) <= self._max_coast_var
         )
 
 
+def _tilt_of(R_Qp_M: np.ndarray) -> np.ndarray:
+    """The deck's tilt ``tau`` from level about the pad's x and y axes: ``(u_y, -u_x)`` of the up direction in the pad's
+    axes ``u = R^T e_z`` (``R = Rz(psi) Exp([tau, 0])`` to first order)."""
+    u = np.asarray(R_Qp_M, dtype=float)[2]
+    return np.array([u[1], -u[0]])
+
+
+def _update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, H: np.ndarray) -> None:
+    """In place: the Kalman update with ``z ~ N(H x, R)``, Joseph form (stays symmetric positive definite)."""
+    S = H @ P @ H.T + R
+    K = np.linalg.solve(S, H @ P).T
+    x += K @ (z - H @ x)
+    IKH = np.eye(x.shape[0]) - K @ H
+    P[:] = IKH @ P @ IKH.T + K @ R @ K.T
+
+
 @numba.njit(cache=True)
-def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, mass, psd, gyro_var):  # pragma: no cover - compiled
+def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, mass, psd, gyro_var, osc):  # pragma: no cover - compiled
     """One prediction step of paper eq. 24 in place (see the module docstring):
 
     ``p+ = Rz(dpsi)^T (p + v dt + a dt^2 / 2)``, ``v+ = Rz(dpsi)^T (v + a dt)``, ``R_pad+ = Rz(dpsi)^T R_pad``,
@@ -427,8 +559,11 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
     with ``v_Q = -R_Qp_Q^T v`` and ``D = d a / d v = -(2 / m) R_Qp_Q diag(mu |v_Q|) R_Qp_Q^T`` enters
     ``F = [[Rz^T, Rz^T (dt I + dt^2 / 2 D)], [0, Rz^T (I + dt D)]]``; otherwise ``D = 0``.
     ``Q`` is the white relative acceleration (``cv_process_noise``; horizontally isotropic, so
-    unchanged by Rz); ``j = [x1, -x0, 0, x4, -x3, 0]`` is ``d x+ / d dpsi`` and
-    ``var_dpsi = gyro_var dt^2`` the yaw increment's noise."""
+    unchanged by Rz); ``j = [x1, -x0, 0, x4, -x3, 0, 0...]`` is ``d x+ / d dpsi`` and
+    ``var_dpsi = gyro_var dt^2`` the yaw increment's noise. ``x[:6]`` is ``[p_x, p_y, r, v_x, v_y, r']``; the
+    deck oscillators ``osc[k] = (omega0, zeta, q)`` on ``x[6 + 2k], x[7 + 2k]`` step by ``F_k = I + A dt + A^2 dt^2 / 2``,
+    ``A = [[0, 1], [-omega0^2, -2 zeta omega0]]``, with the white forcing's ``q [[dt^3/3, dt^2/2], [dt^2/2, dt]]``."""
+    n = x.shape[0]
     a = np.empty(3)
     D = np.zeros((3, 3))
     if thrust_mode:
@@ -462,7 +597,7 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
     x[0], x[1], x[2] = c * p0 + s * p1, -s * p0 + c * p1, p2
     x[3], x[4], x[5] = c * v0 + s * v1, -s * v0 + c * v1, v2
     # F = [[Rz^T, Rz^T B], [0, Rz^T C]], B = dt I + dt^2/2 D, C = I + dt D; Rz^T rows: [c, s, 0], [-s, c, 0], [0, 0, 1]
-    F = np.zeros((6, 6))
+    F = np.zeros((n, n))
     F[0, 0], F[0, 1], F[1, 0], F[1, 1], F[2, 2] = c, s, -s, c, 1.0
     for j in range(3):
         b0 = dt * (1.0 if j == 0 else 0.0) + h * D[0, j]
@@ -473,18 +608,33 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
         c2 = (1.0 if j == 2 else 0.0) + dt * D[2, j]
         F[0, 3 + j], F[1, 3 + j], F[2, 3 + j] = c * b0 + s * b1, -s * b0 + c * b1, b2
         F[3, 3 + j], F[4, 3 + j], F[5, 3 + j] = c * c0 + s * c1, -s * c0 + c * c1, c2
-    FP = np.zeros((6, 6))
-    for i in range(6):
-        for k in range(6):
+    for k in range(osc.shape[0]):
+        b = 6 + 2 * k
+        if b + 1 >= n:
+            break
+        w, z = osc[k, 0], osc[k, 1]
+        a10, a11 = -w * w, -2.0 * z * w  # A = [[0, 1], [a10, a11]], A^2 = [[a10, a11], [a11 a10, a10 + a11^2]]
+        F[b, b] = 1.0 + h * a10
+        F[b, b + 1] = dt + h * a11
+        F[b + 1, b] = dt * a10 + h * a11 * a10
+        F[b + 1, b + 1] = 1.0 + dt * a11 + h * (a10 + a11 * a11)
+        s0, s1 = x[b], x[b + 1]
+        x[b] = F[b, b] * s0 + F[b, b + 1] * s1
+        x[b + 1] = F[b + 1, b] * s0 + F[b + 1, b + 1] * s1
+    FP = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
             f = F[i, k]
             if f != 0.0:
-                for j in range(6):
+                for j in range(n):
                     FP[i, j] += f * P[k, j]
-    for i in range(6):
-        for j in range(i, 6):
+    for i in range(n):
+        for j in range(i, n):
             acc = 0.0
-            for k in range(6):
-                acc += FP[i, k] * F[j, k]
+            for k in range(n):
+                fjk = F[j, k]
+                if fjk != 0.0:
+                    acc += FP[i, k] * fjk
             P[i, j] = acc
             P[j, i] = acc
     d3 = dt**3 / 3.0
@@ -493,6 +643,15 @@ def _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu_Q, 
         P[i, i + 3] += h * psd[i]
         P[i + 3, i] += h * psd[i]
         P[i + 3, i + 3] += dt * psd[i]
+    for k in range(osc.shape[0]):
+        b = 6 + 2 * k
+        if b + 1 >= n:
+            break
+        q = osc[k, 2]
+        P[b, b] += d3 * q
+        P[b, b + 1] += h * q
+        P[b + 1, b] += h * q
+        P[b + 1, b + 1] += dt * q
     var_dpsi = gyro_var * dt * dt
     if var_dpsi > 0.0:
         j6 = (x[1], -x[0], 0.0, x[4], -x[3], 0.0)

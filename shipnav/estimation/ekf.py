@@ -115,8 +115,13 @@ class EkfEstimator:
         else:
             xs, cov_ship = np.zeros(6), np.eye(6) * _UNKNOWN_VAR
         rel = self.relative
+        deck = {}
         if rel.initialised:
             xr, Pr, R_Qp_M = rel.state_at(stamp_ns)
+            d = rel.deck_at(stamp_ns)
+            deck = dict(
+                deck_model=True, v_deck_mps=d.v_z_mps, a_deck_mps2=d.a_z_mps2, omega_Qp_M=d.omega_Qp, alpha_Qp_M=d.alpha_Qp, cov_deck=d.cov
+            )
         else:
             xr, Pr, R_Qp_M = np.zeros(6), np.eye(6) * _UNKNOWN_VAR, np.eye(3)
         return NavEstimate(
@@ -136,6 +141,7 @@ class EkfEstimator:
             heading_bias_var_rad2=self._heading_var,
             R_Qp_M=R_Qp_M,
             inertial_valid=self.ship.kf.initialised,
+            **deck,
         )
 
     def drain_events(self) -> list[EstimatorEvent]:

@@ -282,11 +282,11 @@ def test_a_committed_descent_closing_too_fast_is_waved_off():
 def test_flare_holds_the_thrust_within_the_tilt_limit_of_the_deck_normal():
     m = Mission(Scenario())
     limit = m.cfg_mission.touchdown_max_tilt_deg
-    m.deck_tan = np.array([math.tan(math.radians(4.0)), 0.0])
-    u = m._deck_cone(np.array([GRAVITY_MPS2 * math.tan(math.radians(20.0)), 0.0]), 0.0)
+    deck_tan = np.array([math.tan(math.radians(4.0)), 0.0])
+    u = m._deck_cone(np.array([GRAVITY_MPS2 * math.tan(math.radians(20.0)), 0.0]), 0.0, deck_tan)
     assert math.degrees(math.atan2(u[0], GRAVITY_MPS2)) == pytest.approx(4.0 + limit, abs=1e-6)  # lean kept towards the deck's tilt
     small = np.array([0.3, -0.2])
-    np.testing.assert_allclose(m._deck_cone(small, 0.0), small)
+    np.testing.assert_allclose(m._deck_cone(small, 0.0, deck_tan), small)
 
 
 def test_near_the_deck_a_smaller_height_std_is_enough_to_back_off():

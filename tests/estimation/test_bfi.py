@@ -50,8 +50,9 @@ def prediction_errors(mode: str, **synth) -> tuple[float, float]:
         errs_v.append(np.linalg.norm(x[3:] - run_.v_Qp_M[k]))
     # and the state itself at the end of the feed
     k = len(run_.t_ns) - 1
-    errs_p.append(np.linalg.norm(bfi.x[:3] - run_.p_Qp_M[k]))
-    errs_v.append(np.linalg.norm(bfi.x[3:] - run_.v_Qp_M[k]))
+    x_end = bfi.state_at(bfi.stamp_ns)[0]
+    errs_p.append(np.linalg.norm(x_end[:3] - run_.p_Qp_M[k]))
+    errs_v.append(np.linalg.norm(x_end[3:] - run_.v_Qp_M[k]))
     return max(errs_p), max(errs_v)
 
 
@@ -83,7 +84,7 @@ def test_ignoring_the_rotation_would_fail():
     bfi = make_filter(scenario)
     records = [dataclasses.replace(r, gyro_Q_radps=np.zeros(3)) if isinstance(r, ImuSample) else r for r in run_.records]
     feed(bfi, records, truth_velocity_prior(run_))
-    assert np.linalg.norm(bfi.x[:3] - run_.p_Qp_M[-1]) > 0.5
+    assert np.linalg.norm(bfi.state_at(bfi.stamp_ns)[0][:3] - run_.p_Qp_M[-1]) > 0.5
 
 
 def rms_xy(trace, run_, after_s=1.0) -> float:
@@ -201,15 +202,15 @@ def test_gate_rejects_a_20_sigma_tag_outlier(nominal):
     frames = [r for r in run_.records if isinstance(r, TagDetections)]
     cut = frames[150].arrival_ns
     feed(bfi, run_.records, stop_ns=cut - 1)
-    x_before = bfi.x.copy()
-    sigma = math.sqrt(float(np.linalg.eigvalsh(bfi.P[:3, :3] + np.eye(3) * 0.03**2).max()) + (6.0 * math.radians(0.5)) ** 2)
+    x_before, P_before, _ = bfi.state_at(bfi.stamp_ns)
+    sigma = math.sqrt(float(np.linalg.eigvalsh(P_before[:3, :3] + np.eye(3) * 0.03**2).max()) + (6.0 * math.radians(0.5)) ** 2)
     shift = Transform(np.eye(3), np.array([20.0 * sigma, 0.0, 0.0]))
     bad = frames[150]
     bad_dets = tuple(dataclasses.replace(d, T_C_M=shift @ d.T_C_M) for d in bad.detections)
     accepted = bfi.process_detections(bad.stamp_ns, bad_dets)
     assert accepted == 0
     assert sum(e.kind == "gate_reject" for e in bfi.events) == len(bad_dets)
-    assert np.linalg.norm(bfi.x[:3] - x_before[:3]) < 0.05  # only the prediction moved it
+    assert np.linalg.norm(bfi.state_at(bfi.stamp_ns)[0][:3] - x_before[:3]) < 0.05  # only the prediction moved it
     assert bfi.process_detections(bad.stamp_ns + 1, bad.detections) == len(bad.detections)  # the true frame passes
 
 
@@ -246,7 +247,7 @@ def test_a_coast_is_invalid_once_its_position_std_exceeds_max_coast_std():
     run_ = generate(SynthConfig(duration_s=9.0, seed=9, occlusions_s=((4.0, 9.0),)), scenario)
     trace = run(EkfEstimator(scenario), run_, every=2)
     t = run_.t_ns[trace.idx] / NS
-    std = np.sqrt(np.maximum(trace.cov_rel[:, 0, 0], trace.cov_rel[:, 1, 1]))
+    std = np.sqrt(np.maximum(np.maximum(trace.cov_rel[:, 0, 0], trace.cov_rel[:, 1, 1]), trace.cov_rel[:, 2, 2]))
     coasting = t > 4.0
     np.testing.assert_array_equal(trace.valid[coasting], std[coasting] <= limit)
     ends = t[coasting & ~trace.valid].min()

@@ -482,4 +482,4 @@ class GraphBuilder:
             v_E_Q = st.v_E_Q
             T_E_Q = gtsam.Pose3(st.T_E_Q.rotation(), st.T_E_Q.translation() + v_E_Q * ((stamp_ns - st.stamp_ns) / NS))
         relative_valid = self.last_tag_ns is not None and stamp_ns - self.last_tag_ns <= self.relative_timeout_ns
-        return nav_estimate(st, T_E_Q, v_E_Q, stamp_ns, relative_valid)
+        return nav_estimate(st, T_E_Q, v_E_Q, stamp_ns, relative_valid, self.ship.tilt_oscillators())

@@ -12,9 +12,21 @@ from shipnav.records import NavEstimate
 __all__ = ["covariances", "nav_estimate"]
 
 
-def nav_estimate(st: KeyframeState, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, stamp_ns: int, relative_valid: bool) -> NavEstimate:
+def nav_estimate(
+    st: KeyframeState,
+    T_E_Q: gtsam.Pose3,
+    v_E_Q: np.ndarray,
+    stamp_ns: int,
+    relative_valid: bool,
+    tilt_oscillators: tuple[np.ndarray, np.ndarray] | None = None,
+) -> NavEstimate:
     """The estimate at ``stamp_ns`` from the quadrotor's pose and velocity there and keyframe ``st``'s ship (carried to
-    ``stamp_ns`` at its constant twist), biases and covariance."""
+    ``stamp_ns`` at its constant twist), biases and covariance.
+
+    The deck's motion (``deck_model``): the pad's vertical velocity ``(R_E_M v_M)_z``, its angular velocity
+    ``R_Qp_M omega_M``, and with the tilt oscillators ``(omega0, zeta)`` on, the angular acceleration they predict,
+    ``alpha = -omega0^2 tau - 2 zeta omega0 omega`` about the pad's x and y axes (:func:`~shipnav.estimation.graph.factors.deck_tilt_error`'s
+    tilt ``tau``); the vertical acceleration is 0 (the constant-twist model)."""
     dt_ship = (stamp_ns - st.stamp_ns) / NS
     T_E_M = st.T_E_M.compose(gtsam.Pose3.Expmap(st.twist_M * dt_ship))
     R_E_M = T_E_M.rotation().matrix()
@@ -26,8 +38,21 @@ def nav_estimate(st: KeyframeState, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, stamp
     p_rel = R_E_Qp.T @ (p_E_M - p_E_Q)
     v_rel = R_E_Qp.T @ (v_E_M - v_E_Q)
     cov_quad, cov_ship, cov_rel = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros((6, 6))
+    R_Qp_M = R_E_Qp.T @ R_E_M
+    omega_M = np.asarray(st.twist_M[:3], dtype=float)
+    alpha_M = np.zeros(3)
+    if tilt_oscillators is not None:
+        omega0, zeta = tilt_oscillators
+        u = R_E_M.T @ np.array([0.0, 0.0, 1.0])
+        tau = np.array([u[1], -u[0]])
+        alpha_M[:2] = -(omega0**2) * tau - 2.0 * zeta * omega0 * omega_M[:2]
+    cov_deck = np.zeros((3, 3))
     if st.cov is not None:
         cov_quad, cov_ship, cov_rel = covariances(st, R_E_Q, R_E_M, p_rel, v_rel)
+        J = np.zeros((3, 22))  # [v_deck, omega_Qp x, y] from the marginal's w = [omega_M, v_M] (columns 15:21)
+        J[0, 18:21] = R_E_M[2]
+        J[1:, 15:18] = R_Qp_M[:2]
+        cov_deck = J @ st.cov @ J.T
     return NavEstimate(
         stamp_ns=stamp_ns,
         p_E_Q=np.asarray(p_E_Q, dtype=float),
@@ -45,8 +70,13 @@ def nav_estimate(st: KeyframeState, T_E_Q: gtsam.Pose3, v_E_Q: np.ndarray, stamp
         cov_ship=cov_ship,
         cov_relative=cov_rel,
         heading_bias_var_rad2=float(st.cov[21, 21]) if st.cov is not None else 0.0,
-        R_Qp_M=R_E_Qp.T @ R_E_M,
+        R_Qp_M=R_Qp_M,
         inertial_valid=True,
+        deck_model=True,
+        v_deck_mps=float(v_E_M[2]),
+        omega_Qp_M=R_Qp_M @ omega_M,
+        alpha_Qp_M=R_Qp_M @ alpha_M,
+        cov_deck=cov_deck,
     )
 
 

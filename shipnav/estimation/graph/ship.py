@@ -55,6 +55,10 @@ class ShipMotion:
         if self.heave is not None and k0 > segment_k:
             graph.add(heave_oscillator_factor(W(k0 - 1), W(k0), W(k1), *self.heave))
 
+    def tilt_oscillators(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(omega0, zeta)`` of the deck's tilt oscillators about the pad's x and y axes, or None when they are off."""
+        return None if self.deck_tilt is None else (self.deck_tilt[0], self.deck_tilt[1])
+
     @staticmethod
     def predict(T_E_M: gtsam.Pose3, twist_M: np.ndarray, dt: float) -> gtsam.Pose3:
         """The pad ``dt`` s later at constant body twist."""
