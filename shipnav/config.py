@@ -464,7 +464,9 @@ class EkfConfig(Section):
         "BFI prediction input: the accelerometer's specific force or the paper's thrust + drag model",
         choices=("accelerometer", "thrust"),
     )
-    relative_vertical_accel_noise_std_mps2: float = param(0.3, "vertical process noise of the BFI filter (deck heave)", gt=0.0)
+    relative_vertical_accel_noise_std_mps2: float = param(
+        0.1, "vertical process noise of the BFI filter (the vehicle's; the deck's heave is the oscillator's, deck_heave_*)", gt=0.0
+    )
     tag_position_std_m: float = param(0.03, "assumed std of a tag's relative position, per axis", gt=0.0)
     tag_attitude_std_deg: float = param(1.0, "assumed std of a tag's relative attitude (acts on the tag's offset from the pad)", ge=0.0)
     attitude_std_deg: float = param(0.5, "assumed std of reported roll/pitch when the IMU record has no attitude_cov", gt=0.0)
@@ -485,7 +487,7 @@ class EkfConfig(Section):
         "in the BFI filter's vertical channel; 0 = no model (the deck's vertical acceleration is white process noise only)",
         ge=0.0,
     )
-    deck_heave_damping: float = param(0.3, "damping ratio of that oscillator", gt=0.0)
+    deck_heave_damping: float = param(0.1, "damping ratio of that oscillator", gt=0.0)
     deck_heave_std_m: float = param(
         0.8, "stationary std of the pad's vertical motion the oscillator expects, m (sea state 4 at a pad 20 m from the centre)", gt=0.0
     )

@@ -49,7 +49,7 @@ from shipnav.control.position import (
     saturate_norm,
 )
 from shipnav.control.rendezvous import plan_intercept
-from shipnav.frames import GRAVITY_MPS2, Rbar
+from shipnav.frames import GRAVITY_MPS2, Rbar, so3_exp
 from shipnav.records import AttitudeCommand, MissionPhase, NavEstimate, Phase
 
 __all__ = ["Mission", "MissionStatus"]
@@ -68,7 +68,7 @@ COMMIT_CENTRING_HEIGHT_M = 0.5  # the commit's centring tolerance is the footpri
 HOLD_HEIGHT_STD_M = 0.3  # while holding, the coasting relative height is used while its std is at most this
 LOW_HEIGHT_STD_FRACTION = 0.5  # below twice the wait height, back off once the height std passes this fraction of max_height_std_m
 CONTACT_MAX_S = 1.5  # the deck is predicted at most this far ahead (the time to contact, capped)
-CLOSING_SIGMAS = 2.0  # the closing speed predicted at contact: the descent rate plus this many stds of the relative climb rate
+CLOSING_SIGMAS = 1.0  # the closing speed predicted at the commit: the descent rate plus this many stds of the relative climb rate
 LOW_BACKOFF_CLIMB_MPS = 2.0  # backing off below twice the wait height: climb this fast in E, whatever the coasting height says
 LOW_BACKOFF_GAIN = 3.0  # 1/s, the gain of that climb-rate loop on the vehicle's own vertical velocity
 LOW_CONE_FRACTION = 0.6  # uncommitted below this fraction of the wait height (the deck came up): the thrust squares up to the deck too
@@ -239,7 +239,7 @@ class Mission:
             return self.deck_tan + self.deck_tan_rate * t_s, float(est.v_E_Q[2] + est.v_Qp_M[2])
         n = np.asarray(est.R_Qp_M, dtype=float)[:, 2]
         turn = np.asarray(est.omega_Qp_M, dtype=float) * t_s + 0.5 * np.asarray(est.alpha_Qp_M, dtype=float) * t_s * t_s
-        n_t = n + np.cross(turn, n)
+        n_t = so3_exp(turn) @ n
         return n_t[:2] / max(float(n_t[2]), 0.1), float(est.v_deck_mps + est.a_deck_mps2 * t_s)
 
     def _window_tilt_deg(self, est: NavEstimate, height: float) -> float:
@@ -410,7 +410,7 @@ class Mission:
 
     def _waveoff(self, est: NavEstimate, height: float, climb: float) -> tuple[Phase, str] | None:
         """Wave off a committed descent, above ``WAVEOFF_MIN_HEIGHT_M``, that would meet the deck outside the limits:
-        closing on the deck faster than ``touchdown_waveoff_closing_mps`` (now, or as predicted at contact), the deck
+        closing on the deck faster than ``touchdown_waveoff_closing_mps``, the deck
         predicted to move faster than ``touchdown_max_deck_speed_mps`` at contact, or a lean against the wind more than
         ``WAVEOFF_MARGIN_DEG`` beyond the window's tilt from the predicted deck normal. It climbs back
         ``waveoff_climb_m`` above the final height and waits for the next window."""
@@ -419,7 +419,7 @@ class Mission:
             return None
         tilt = self._window_tilt_deg(est, height)
         _, deck_climb = self._deck_ahead(est, self._time_to_contact(height))
-        closing = max(-climb, self._closing_at_contact(est))
+        closing = -climb
         if (
             closing <= m.touchdown_waveoff_closing_mps
             and tilt <= m.touchdown_window_tilt_deg + WAVEOFF_MARGIN_DEG

@@ -468,6 +468,12 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
         *_values(r.cov_quad, 36),
         *_values(r.cov_ship, 36),
         *_values(r.cov_relative, 36),
+        bool(r.deck_model),
+        float(r.v_deck_mps),
+        float(r.a_deck_mps2),
+        *_values(r.omega_Qp_M, 3),
+        *_values(r.alpha_Qp_M, 3),
+        *_values(r.cov_deck, 9),
     )
     out: list[Encoded] = [(topic or ROLE_TOPICS["estimate"], msgtype, stamp, stamp, data)]
     R_E_Qp = rot_z(float(r.yaw_rad))
@@ -764,7 +770,22 @@ def _dec_estimate(m: Any, log_ns: int, pub_ns: int) -> NavEstimate:
         heading_bias_var_rad2=float(m.heading_bias_var_rad2),
         R_Qp_M=_arr(m.pad_rotation_bfi, (3, 3)),
         inertial_valid=bool(m.inertial_valid),
+        **_dec_deck(m),
     )
+
+
+def _dec_deck(m: Any) -> dict[str, Any]:
+    """The deck fields of a NavEstimate message; none in a log written before they existed (the record's defaults)."""
+    if not hasattr(m, "deck_model"):
+        return {}
+    return {
+        "deck_model": bool(m.deck_model),
+        "v_deck_mps": float(m.deck_vertical_velocity_mps),
+        "a_deck_mps2": float(m.deck_vertical_acceleration_mps2),
+        "omega_Qp_M": _xyz(m.pad_angular_velocity_bfi_radps),
+        "alpha_Qp_M": _xyz(m.pad_angular_acceleration_bfi_radps2),
+        "cov_deck": _arr(m.cov_deck, (3, 3)),
+    }
 
 
 def _dec_attitude_cmd(m: Any, log_ns: int, pub_ns: int) -> AttitudeCommand:

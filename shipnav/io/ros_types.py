@@ -78,6 +78,16 @@ geometry_msgs/Vector3 gps_bias_ship_enu_m
 float64[36] cov_quad
 float64[36] cov_ship
 float64[36] cov_relative
+# The deck's motion from the estimator's deck model (deck_model false: not estimated, all zero).
+bool deck_model
+# The pad's vertical velocity (up) and its vertical acceleration as the deck model predicts it.
+float64 deck_vertical_velocity_mps
+float64 deck_vertical_acceleration_mps2
+# The pad's angular velocity and angular acceleration resolved in the BFI.
+geometry_msgs/Vector3 pad_angular_velocity_bfi_radps
+geometry_msgs/Vector3 pad_angular_acceleration_bfi_radps2
+# Row-major 3x3 covariance of [deck_vertical_velocity_mps, pad_angular_velocity_bfi_radps x, y].
+float64[9] cov_deck
 """,
     "shipnav_msgs/msg/SensorBiases": """\
 # True sensor biases (simulation ground truth).

@@ -299,3 +299,48 @@ def test_near_the_deck_a_smaller_height_std_is_enough_to_back_off():
     high = _descending(3.0)
     high.update(NS, dataclasses.replace(_nav_deck(1.0, 3.0, 0.0), cov_relative=cov))
     assert high.height_d_m < 3.0  # descends
+
+
+def _nav_model(t_s, height_m, v_deck, a_deck, omega=(0.0, 0.0, 0.0), alpha=(0.0, 0.0, 0.0)):
+    """A centred pad with the estimator's deck model: the deck's vertical velocity and acceleration, rates in Qp."""
+    n = _nav_deck(t_s, height_m, v_deck)
+    return dataclasses.replace(
+        n, deck_model=True, v_deck_mps=v_deck, a_deck_mps2=a_deck, omega_Qp_M=np.array(omega, float), alpha_Qp_M=np.array(alpha, float)
+    )
+
+
+def test_with_a_deck_model_the_commit_waits_for_the_deck_predicted_at_contact():
+    h = 0.9 * Scenario().mission.final_descent_height_m
+    m = _descending(h)
+    m.update(NS, _nav_model(1.0, h, -0.2, +1.5))  # falling now, but rising 0.3 s later, at contact: wait
+    assert not m.committed
+    m = _descending(h)
+    m.update(NS, _nav_model(1.0, h, -0.2, 0.0))  # falling through the contact: commit
+    assert m.committed
+    m = _descending(h)
+    m.update(NS, _nav_model(1.0, h, -0.2, -1.5))  # falling faster than the deck-speed limit at contact: wait
+    assert abs(m._deck_ahead(_nav_model(1.0, h, -0.2, -1.5), m._time_to_contact(h))[1]) > m.cfg_mission.touchdown_max_deck_speed_mps
+    assert not m.committed
+
+
+def test_with_a_deck_model_the_tilt_at_contact_is_predicted_from_the_deck_rates():
+    h = 0.9 * Scenario().mission.final_descent_height_m
+    m = _descending(h)
+    est = _nav_model(1.0, h, -0.2, 0.0, omega=(0.0, 0.5, 0.0))  # rolling at 29 deg/s about y: tilted by contact
+    t_c = m._time_to_contact(h)
+    tan, _ = m._deck_ahead(est, t_c)
+    assert math.degrees(math.atan(tan[0])) == pytest.approx(math.degrees(0.5 * t_c), rel=0.05)
+    m.update(NS, est)
+    assert not m.committed  # level lean (no wind), the deck predicted 25 deg off at contact: beyond the window
+    m = _descending(h)
+    m.update(NS, _nav_model(1.0, h, -0.2, 0.0, omega=(0.0, 0.5, 0.0), alpha=(0.0, -1.0 / t_c, 0.0)))  # the roll reverses in time
+    assert m.committed
+
+
+def test_a_committed_descent_is_waved_off_when_the_deck_is_predicted_too_fast_at_contact():
+    h = 0.45
+    m = _descending(h)
+    m.update(NS, _nav_model(1.0, h, -0.2, 0.0))
+    assert m.committed
+    status = m.update(NS + NS // 20, _nav_model(1.05, h, -0.2, -3.0))  # the deck drops away fast: contact beyond the limit
+    assert not m.committed and "wave-off" in status.phase_change.detail

@@ -53,6 +53,8 @@ class SynthConfig:
     pad_accel_psd: tuple[float, float, float] = (0.0, 0.0, 0.0)
     deck_roll_deg: float = 2.0
     deck_pitch_deg: float = 1.0
+    deck_heave_m: float = 0.0  # the pad's vertical motion: sum of two sinusoids of this total amplitude (m), near deck_heave_period_s
+    deck_heave_period_s: float = 7.5
     tag_noise_m: float = 0.03
     tag_attitude_noise_deg: float = 1.0
     attitude_noise_deg: float = 0.5
@@ -186,6 +188,10 @@ def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
     vs = traj.vs
     heading_M = math.atan2(vs[1], vs[0]) - math.pi / 2 if np.linalg.norm(vs[:2]) > 0 else 0.0
 
+    # heave: two sinusoids at 0.8 and 1.25 times the period, random phases (a narrow band, as a ship's deck moves)
+    w_h = 2 * math.pi / cfg.deck_heave_period_s
+    heave = [(0.6 * cfg.deck_heave_m, 1.25 * w_h, r_pad.uniform(0, 2 * math.pi)), (0.4 * cfg.deck_heave_m, 0.8 * w_h, r_pad.uniform(0, 2 * math.pi))]
+
     def pad_state(t: float, k_float: float) -> tuple[Transform, np.ndarray]:
         k0 = min(int(k_float), n - 2)
         w = k_float - k0
@@ -194,7 +200,11 @@ def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
         roll_d = math.radians(cfg.deck_roll_deg) * math.sin(2 * math.pi * t / 9.0)
         pitch_d = math.radians(cfg.deck_pitch_deg) * math.sin(2 * math.pi * t / 5.0 + 1.0)
         R = rot_z(heading_M) @ rot_x(pitch_d) @ rot_y(roll_d)
-        return Transform(R, p0_M + vs * t + dp), vs + dv
+        z, vz = 0.0, 0.0
+        for amp, w, phase in heave:
+            z += amp * math.sin(w * t + phase)
+            vz += amp * w * math.cos(w * t + phase)
+        return Transform(R, p0_M + vs * t + dp + np.array([0.0, 0.0, z])), vs + dv + np.array([0.0, 0.0, vz])
 
     records: list[tuple[int, int, object]] = []  # (delivery_ns, order, record)
     t_ns = np.zeros(n, dtype=np.int64)

@@ -280,3 +280,69 @@ def test_config_refuses_unknown_prediction_mode():
 
     with pytest.raises(ConfigError, match="relative_prediction"):
         EkfConfig(relative_prediction="magic")
+
+
+def _coasts_over_a_heaving_deck(**ekf) -> tuple[float, float]:
+    """Four 1.5 s tag outages 2 m over a deck heaving 1.2 m at about 7.5 s (narrow band, as a ship's pad at sea state 4):
+    the mean NEES of the reported relative height, and its RMS error, 0.3 s into each outage and after."""
+    nees, errs = [], []
+    occ = tuple((t, t + 1.5) for t in (6.0, 12.0, 18.0, 24.0))
+    for seed in range(3):
+        scenario = Scenario()
+        cfg = dataclasses.replace(scenario.estimator.ekf, **ekf)
+        scenario = dataclasses.replace(scenario, estimator=dataclasses.replace(scenario.estimator, ekf=cfg))
+        run_ = generate(SynthConfig(duration_s=27.0, seed=20 + seed, altitude_m=2.0, deck_heave_m=1.2, occlusions_s=occ), scenario)
+        trace = run(EkfEstimator(scenario), run_, every=10)
+        t = run_.t_ns[trace.idx] / NS
+        for i, k in enumerate(trace.idx):
+            if any(a + 0.3 <= t[i] <= b for a, b in occ):
+                e = trace.p_Qp_M[i, 2] - run_.p_Qp_M[k, 2]
+                nees.append(e * e / trace.cov_rel[i, 2, 2])
+                errs.append(e)
+    return float(np.mean(nees)), float(np.sqrt(np.mean(np.square(errs))))
+
+
+@pytest.mark.slow
+def test_a_coast_over_a_heaving_deck_reports_its_height_std_honestly():
+    # with the heave oscillator the coasting height is no more confident than its errors (mean NEES at most 1, the
+    # chi-square mean of 1 dof) and closer to the truth; with the deck's acceleration as white noise alone (no model) the
+    # same coasts are overconfident: the test can fail
+    nees, rms = _coasts_over_a_heaving_deck()
+    nees_white, rms_white = _coasts_over_a_heaving_deck(deck_heave_period_s=0.0)
+    assert 0.1 < nees <= 1.0, nees
+    assert nees_white > 3.0, nees_white
+    assert rms < 0.75 * rms_white, (rms, rms_white)
+
+
+@pytest.mark.slow
+def test_the_deck_motion_follows_a_heaving_rolling_deck():
+    # 20 s of tags over the heaving (1.2 m), rolling (2 deg at 9 s) and pitching (1 deg at 5 s) deck: the deck's vertical
+    # velocity and the pad's tilt from the oscillators
+    scenario = Scenario()
+    cfg = SynthConfig(duration_s=20.0, seed=31, altitude_m=2.0, deck_heave_m=1.2)
+    run_ = generate(cfg, scenario)
+    bfi = make_filter(scenario)
+    errs_v, errs_tilt, errs_rate, rates = [], [], [], []
+    k_next = 1000  # from 10 s on, every 0.5 s
+    for rec in run_.records:
+        feed(bfi, [rec], truth_velocity_prior(run_))
+        if isinstance(rec, ImuSample) and rec.stamp_ns >= run_.t_ns[k_next] and bfi.initialised:
+            k = k_next
+            t = run_.t_ns[k] / NS
+            deck = bfi.deck_at(rec.stamp_ns)
+            _, _, R_Qp_M = bfi.state_at(rec.stamp_ns)
+            errs_v.append(deck.v_z_mps - run_.v_E_M[k, 2])
+            roll = math.radians(cfg.deck_roll_deg) * math.sin(2 * math.pi * t / 9.0)
+            roll_rate = math.radians(cfg.deck_roll_deg) * 2 * math.pi / 9.0 * math.cos(2 * math.pi * t / 9.0)
+            errs_tilt.append(math.degrees(math.asin(-float(R_Qp_M[2, 0]))) - math.degrees(roll))  # roll about the pad's y axis
+            omega_M = R_Qp_M.T @ deck.omega_Qp
+            errs_rate.append(math.degrees(omega_M[1] - roll_rate))
+            rates.append(math.degrees(roll_rate))
+            k_next = min(k + 50, len(run_.t_ns) - 1)
+            if k_next == k:
+                break
+    assert len(errs_v) >= 15
+    assert np.sqrt(np.mean(np.square(errs_v))) < 0.15  # the deck heaves at up to 0.8 m/s
+    assert np.sqrt(np.mean(np.square(errs_tilt))) < 0.5
+    # the roll rate (1.4 deg/s at most) from tilts measured to 1.1 deg: a quarter better than taking it for 0, no more
+    assert np.sqrt(np.mean(np.square(errs_rate))) < 0.75 * np.sqrt(np.mean(np.square(rates)))

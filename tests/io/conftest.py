@@ -75,6 +75,12 @@ def make_records(seed: int = 0, seconds: float = 3.0) -> list:
                     heading_bias_var_rad2=float(rng.uniform(0, 1)),
                     R_Qp_M=rot(),
                     inertial_valid=not valid,
+                    deck_model=valid,
+                    v_deck_mps=float(rng.normal()),
+                    a_deck_mps2=float(rng.normal()),
+                    omega_Qp_M=rng.normal(size=3),
+                    alpha_Qp_M=rng.normal(size=3),
+                    cov_deck=_spd(rng, 3),
                 )
             )
             out.append(AttitudeCommand(t + 5, *rng.normal(size=3).tolist(), float(rng.uniform(5, 20))))

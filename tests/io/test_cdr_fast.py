@@ -96,6 +96,12 @@ records = st.one_of(
         heading_bias_var_rad2=st.floats(0.0, 1e3),
         R_Qp_M=rotation,
         inertial_valid=st.booleans(),
+        deck_model=st.booleans(),
+        v_deck_mps=finite,
+        a_deck_mps2=finite,
+        omega_Qp_M=vec,
+        alpha_Qp_M=vec,
+        cov_deck=matrix3,
     ),
     tag_detections(),
 )
