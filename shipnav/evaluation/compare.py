@@ -17,13 +17,17 @@ Metrics of one run (:func:`run_metrics`), per mission phase and over the whole l
   ``p_E_S`` vs the pad's ``T_E_M`` position), horizontal and vertical RMS;
 - heading bias :math:`b_\\psi` (wrapped difference, deg) and the GPS biases :math:`b_P`
   (horizontal norm, m);
-- NEES (:func:`shipnav.evaluation.metrics.nees`) of the relative position (3 dof, the
+- the wind estimate against ``/truth/wind``: the error per horizontal axis of E
+  (``wind_east_mps``, ``wind_north_mps``) from 20 s after the first estimate, where the wind is
+  estimated (:func:`~shipnav.metrics_core.wind_errors`; ``wind_rms_mps`` is the run summary's
+  figure, :func:`~shipnav.metrics_core.wind_rms`), and its NEES (2 dof, ``cov_wind``);
+- NEES (:func:`shipnav.metrics_core.nees`) of the relative position (3 dof, the
   position block of ``cov_relative``), the quadrotor position (3 dof, ``cov_quad``) and the
   heading bias (1 dof): the mean over the run with its chi-square 95% band
-  (:func:`~shipnav.evaluation.metrics.nees_band`) and the share of samples inside the
+  (:func:`~shipnav.metrics_core.nees_band`) and the share of samples inside the
   one-sample band. Successive samples of one run are correlated, so the band of N samples
   (``band``) is far narrower than it should be; ``band_effective`` is the band of the
-  effective sample size ``n_eff`` (:func:`~shipnav.evaluation.metrics.effective_sample_size`),
+  effective sample size ``n_eff`` (:func:`~shipnav.metrics_core.effective_sample_size`),
   the one to test a run's mean against. Pooled over logs, ``n_eff`` adds up (the logs are
   independent) and ``runs_in_effective_band`` counts the logs whose mean is inside their own.
 
@@ -55,14 +59,14 @@ import numpy as np
 
 from shipnav.config import Scenario
 from shipnav.errors import LogError, ShipnavError, UsageError
-from shipnav.evaluation.metrics import aggregate_phase_rms, effective_sample_size, nees, nees_band, percentiles, rms, rms_by_phase
+from shipnav.evaluation.metrics import aggregate_phase_rms, percentiles, rms, rms_by_phase
 from shipnav.evaluation.offline import run_estimator_over_log, scenario_of
 from shipnav.evaluation.series import NS, RunSeries, load_series, phase_at
 from shipnav.evaluation.workers import run_pool
 from shipnav.io.log_source import read_status
 from shipnav.io.logs import open_log
 from shipnav.io.ros_convert import ROLE_TOPICS
-from shipnav.metrics_core import touchdown_state
+from shipnav.metrics_core import NO_NEES, nees_summary, pool_nees, touchdown_state, wind_errors, wind_rms
 from shipnav.overrides import apply_override
 from shipnav.records import NavEstimate, SensorBiasTruth
 
@@ -105,53 +109,6 @@ def missing_topics(present: Sequence[str], estimator: str, topic_map: dict[str, 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def _positive_definite(P: np.ndarray) -> np.ndarray:
-    """Per sample: is the (N, d, d) stack symmetric positive definite (and finite)?"""
-    ok = np.all(np.isfinite(P.reshape(len(P), -1)), axis=1)
-    out = np.zeros(len(P), dtype=bool)
-    if np.any(ok):
-        sym = 0.5 * (P[ok] + np.swapaxes(P[ok], 1, 2))
-        out[np.flatnonzero(ok)] = np.linalg.eigvalsh(sym)[:, 0] > 0.0
-    return out
-
-
-_NO_NEES: dict[str, Any] = {
-    "n": 0,
-    "mean": None,
-    "band": None,
-    "n_eff": None,
-    "band_effective": None,
-    "in_effective_band": None,
-    "fraction_in_sample_band": None,
-}
-
-
-def _nees_summary(errors: np.ndarray, covariances: np.ndarray) -> dict[str, Any]:
-    """Mean NEES of one run with its chi-square band, and the share of samples in the one-sample band."""
-    dof = errors.shape[1]
-    keep = _positive_definite(covariances) & np.all(np.isfinite(errors), axis=1)
-    n = int(np.sum(keep))
-    if n == 0:
-        return _NO_NEES | {"dof": dof, "values": np.zeros(0)}
-    values = nees(errors[keep], covariances[keep])
-    lo1, hi1 = nees_band(dof, 1)
-    mean = float(np.mean(values))
-    n_eff = effective_sample_size(values)
-    lo, hi = nees_band(dof, n_eff)
-    return {
-        "dof": dof,
-        "n": n,
-        "mean": mean,
-        "band": list(nees_band(dof, n)),
-        "n_eff": n_eff,
-        "band_effective": [lo, hi],
-        "in_effective_band": bool(lo <= mean <= hi),
-        "fraction_in_sample_band": float(np.mean((values >= lo1) & (values <= hi1))),
-        "values": values,
-        "keep": keep,
-    }
 
 
 @dataclass(slots=True)
@@ -314,6 +271,13 @@ def run_metrics(
             err[k] = np.full(len(t), np.nan)
         unavailable["biases"] = "no /truth/biases topic in the log"
     err["gps_relative_horizontal_m"] = series.gps_relative_error_at(t)
+    wind_true = series.true_wind_at(t)
+    wind_est = np.array([e.wind_E_mps for e in nav]).reshape(-1, 3)
+    cov_wind = np.array([e.cov_wind for e in nav]).reshape(-1, 3, 3)
+    e_wind = np.full((len(t), 2), np.nan) if wind_true is None else wind_errors(t, wind_est, cov_wind, wind_true)
+    err["wind_east_mps"], err["wind_north_mps"] = e_wind[:, 0], e_wind[:, 1]
+    if wind_true is None:
+        unavailable["wind"] = "no /truth/wind topic in the log"
 
     phase = phase_at(series.phases, t)
     phases = rms_by_phase(phase, err)
@@ -326,12 +290,13 @@ def run_metrics(
 
     cov_rel = np.array([e.cov_relative for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
     cov_q = np.array([e.cov_quad for e in nav]).reshape(-1, 6, 6)[:, :3, :3]
-    nees_rel = _nees_summary(np.where(valid[:, None], e_rel, np.nan), cov_rel)
-    nees_q = _nees_summary(e_q, cov_q)
+    nees_rel = nees_summary(np.where(valid[:, None], e_rel, np.nan), cov_rel)
+    nees_q = nees_summary(e_q, cov_q)
+    nees_w = nees_summary(e_wind, cov_wind[:, :2, :2])
     nees_h = (
-        _nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
+        nees_summary(_wrap(hb_est - hb_true)[:, None], hb_var[:, None, None])
         if biases is not None
-        else _NO_NEES | {"dof": 1, "values": np.zeros(0)}
+        else NO_NEES | {"dof": 1, "values": np.zeros(0)}
     )
     series_out = {
         "t_s": t,
@@ -342,6 +307,9 @@ def run_metrics(
         "heading_bias_true_rad": hb_true,
         "nees_relative_t_s": t[nees_rel["keep"]] if "keep" in nees_rel else np.zeros(0),
         "nees_relative": nees_rel["values"],
+        "wind_est_E_mps": wind_est,
+        "wind_std_E_mps": np.sqrt(np.maximum(np.diagonal(cov_wind, axis1=1, axis2=2), 0.0)),
+        "wind_true_E_mps": np.full((len(t), 3), np.nan) if wind_true is None else wind_true,
         **err,
     }
     strip = ("values", "keep")
@@ -353,7 +321,11 @@ def run_metrics(
             "relative_position": {k: v for k, v in nees_rel.items() if k not in strip},
             "quad_position": {k: v for k, v in nees_q.items() if k not in strip},
             "heading_bias": {k: v for k, v in nees_h.items() if k not in strip},
+            "wind": {k: v for k, v in nees_w.items() if k not in strip},
         },
+        "wind_rms_mps": wind_rms(t, wind_est, cov_wind, wind_true)
+        if wind_true is not None
+        else {"east": None, "north": None, "after_s": None},
     }
     if unavailable:
         metrics["unavailable"] = unavailable
@@ -393,6 +365,8 @@ def _process_log(
     final_dir: str | None = None,
     allow_damaged: bool = False,
     reference: str | None = None,
+    topic_map: dict[str, str] | None = None,
+    imu_rotation: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """One log: every estimator over it, the metrics of each (a worker's task; returns picklable data).
 
@@ -416,7 +390,7 @@ def _process_log(
     result["facts"] = log_facts(series, recorded.touchdown.leg_height_m if leg_height_m is None else leg_height_m)
     result["facts"]["scenario"] = recorded.scenario.name
     for name in estimators:
-        missing = missing_topics(present, name, log_roles)
+        missing = missing_topics(present, name, {**log_roles, **(topic_map or {})})
         if missing:
             needs = ", ".join(missing)
             result["runs"][name] = {"status": "error", "error": f"{path}: estimator {name} needs topic {needs}, which the log lacks"}
@@ -424,7 +398,15 @@ def _process_log(
         est_path = _estimate_path(out, path, index, name)
         try:
             run = run_estimator_over_log(
-                path, name, est_path, rate_hz=rate_hz, force=True, overrides=overrides, allow_damaged=allow_damaged
+                path,
+                name,
+                est_path,
+                rate_hz=rate_hz,
+                force=True,
+                overrides=overrides,
+                allow_damaged=allow_damaged,
+                topic_map=topic_map,
+                imu_rotation=imu_rotation,
             )
             nav = _read_nav(est_path)
         except ShipnavError as exc:
@@ -466,25 +448,8 @@ def _aggregate(per_log: list[dict[str, Any]], estimators: Sequence[str]) -> dict
         phase_rms = aggregate_phase_rms([r["phases"] for r in with_truth])
         overall = aggregate_phase_rms([{"overall": r["overall"]} for r in with_truth]).get("overall", {})
         nees_out: dict[str, Any] = {}
-        for key in ("relative_position", "quad_position", "heading_bias"):
-            items = [r["nees"][key] for r in with_truth if r["nees"].get(key, {}).get("n")]
-            n = sum(i["n"] for i in items)
-            if n == 0:
-                nees_out[key] = dict(_NO_NEES)
-                continue
-            dof = items[0]["dof"]
-            n_eff = sum(i["n_eff"] for i in items)
-            nees_out[key] = {
-                "dof": dof,
-                "n": n,
-                "runs": len(items),
-                "mean": sum(i["mean"] * i["n"] for i in items) / n,
-                "band": list(nees_band(dof, n)),
-                "n_eff": n_eff,
-                "band_effective": list(nees_band(dof, n_eff)),
-                "runs_in_effective_band": sum(1 for i in items if i["in_effective_band"]),
-                "fraction_in_sample_band": sum(i["fraction_in_sample_band"] * i["n"] for i in items) / n,
-            }
+        for key in ("relative_position", "quad_position", "heading_bias", "wind"):
+            nees_out[key] = pool_nees([r["nees"].get(key, {}) for r in with_truth])
         out[name] = {
             "runs_ok": len(runs),
             "runs_with_truth": len(with_truth),
@@ -518,8 +483,8 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
     lines = [
         "| estimator | runs | stage-C rel. horiz. RMS (m) | stage-C rel. vert. RMS (m) | quad horiz. RMS (m) | ship horiz. RMS (m) "
         "| heading bias RMS (deg) | quad GPS bias RMS (m) | rel. NEES mean [95% band] | rel. NEES band of N_eff (logs inside) "
-        "| rel. NEES in 1-sample band | x real time |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| rel. NEES in 1-sample band | x real time | wind RMS E / N (m/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
 
     def pooled(row: dict[str, Any], key: str) -> float | None:
@@ -542,13 +507,14 @@ def markdown_table(summary: dict[str, Any], estimators: Sequence[str]) -> str:
             else f"[{nr['band_effective'][0]:.2f}, {nr['band_effective'][1]:.2f}] ({nr['runs_in_effective_band']}/{nr['runs']})",
             _fmt(nr.get("fraction_in_sample_band"), ".2f"),
             _fmt(s["realtime_factor_median"], ".1f"),
+            f"{_fmt(pooled(o, 'wind_east_mps'), '.2f')} / {_fmt(pooled(o, 'wind_north_mps'), '.2f')}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
     first = next((summary[n] for n in estimators if summary[n]["runs_with_truth"]), None)
     if first is not None:
         lines.append(
             f"| GPS-only | {first['runs_with_truth']} | {_fmt(first['overall'].get('gps_relative_horizontal_m', {}).get('pooled'))} "
-            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
+            "| n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"
         )
     logs = summary["_logs"]
     td = logs["touchdown_horizontal_error_m"]
@@ -614,6 +580,8 @@ def compare_logs(
     replace: bool = False,
     allow_damaged: bool = False,
     reference: str | None = None,
+    topic_map: dict[str, str] | None = None,
+    imu_rotation: np.ndarray | None = None,
 ) -> CompareResult:
     """Run every estimator over every log; write ``metrics.json``, ``metrics.md`` and plots to ``out_dir``.
 
@@ -664,7 +632,20 @@ def compare_logs(
     (staging / "estimates").mkdir(parents=True)
     try:
         args = [
-            (i, str(log), tuple(estimators), str(staging), rate_hz, leg_height_m, tuple(overrides), str(out), allow_damaged, reference)
+            (
+                i,
+                str(log),
+                tuple(estimators),
+                str(staging),
+                rate_hz,
+                leg_height_m,
+                tuple(overrides),
+                str(out),
+                allow_damaged,
+                reference,
+                topic_map,
+                imu_rotation,
+            )
             for i, log in enumerate(logs)
         ]
         results: list[dict[str, Any]] = []

@@ -18,6 +18,7 @@ from shipnav.evaluation.atomic import replacing, write_text_atomic
 from shipnav.evaluation.metrics import aggregate_phase_rms, mean_interval, paired_difference_interval, percentiles, wilson_interval
 from shipnav.evaluation.sweep.plan import SweepPlan, json_value, spec_json
 from shipnav.evaluation.sweep.results import RESULTS_FILE, SUCCESS_PNG, SUMMARY_JSON, SUMMARY_MD
+from shipnav.metrics_core import pool_nees
 from shipnav.overrides import canonical
 
 __all__ = ["plot_success_rate", "summarize", "summary_markdown", "write_summary"]
@@ -30,7 +31,8 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
     not yet run), ``outcomes`` counts, ``success`` = landings / n_runs with its Wilson 95%
     interval, touchdown ``horizontal_error_m`` and ``vertical_speed_mps`` percentiles over
     the runs that touched the deck (landed, crashed or missed), and per-phase RMS pooled
-    over runs (:func:`~shipnav.evaluation.metrics.aggregate_phase_rms`). Records of runs
+    over runs (:func:`~shipnav.evaluation.metrics.aggregate_phase_rms`), as is the wind estimate's RMS per
+    horizontal axis (``wind_rms_mps``: ``east``, ``north``). Records of runs
     outside the plan (an earlier, larger sweep in the same directory) are left out.
     """
     by_id = {r["run_id"]: r for r in records}  # a later record of a run (retried) supersedes an earlier one
@@ -57,6 +59,9 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
             stage_c = aggregate_phase_rms({"stage_c": (r.get("rms") or {}).get(p) or {}} for r in ok for p in STAGE_C).get("stage_c", {})
             transients = [r["switch_transient"] for r in ok if (r.get("switch_transient") or {}).get("peak_m") is not None]
             settled = [t["settling_s"] for t in transients if t.get("settling_s") is not None]
+            wind = aggregate_phase_rms({"wind": {k: (r.get("wind_rms_mps") or {}).get(k) for k in ("east", "north")}} for r in ok).get(
+                "wind", {}
+            )
             sim_s, cpu_s = sum(r.get("sim_time_s") or 0.0 for r in ok), sum(r.get("cpu_time_s") or 0.0 for r in ok)
             groups.append(
                 {
@@ -84,6 +89,8 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
                         "settled": len(settled),
                         "settling_s": percentiles(settled),
                     },
+                    "nees": {key: pool_nees([(r.get("nees") or {}).get(key) or {} for r in ok]) for key in NEES_KEYS},
+                    "wind_rms_mps": {k: v.to_dict() for k, v in wind.items()},
                     "wall_time_s_mean": (sum(r["wall_time_s"] for r in ok) / n) if n else None,
                     "realtime_factor_cpu": (sim_s / cpu_s) if cpu_s > 0 else None,
                     "realtime_factor_wall_mean": (sum(r["sim_time_s"] / r["wall_time_s"] for r in ok if r.get("wall_time_s")) / n)
@@ -96,6 +103,7 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
 
 
 STAGE_C = ("track", "descend")  # the phases under relative control: the paper's stage C
+NEES_KEYS = ("relative_position", "quad_position")  # the run summary's ``nees`` entries
 
 
 def _paired(plan: SweepPlan, by_seed: dict[tuple[str, str], dict[int, dict[str, Any]]]) -> list[dict[str, Any]]:
@@ -148,6 +156,12 @@ def _f(value: float | None, fmt: str = ".2f") -> str:
     return "-" if value is None else format(value, fmt)
 
 
+def _nees_cell(group: dict[str, Any]) -> str:
+    """The pooled mean NEES of the relative and the quadrotor position, ``-`` where a run has none."""
+    nees = group.get("nees") or {}
+    return " / ".join(_f((nees.get(k) or {}).get("mean")) for k in NEES_KEYS)
+
+
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The summary as markdown: a success/touchdown table and a per-phase RMS table."""
     sweep = summary["sweep"]
@@ -192,8 +206,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "tracking-error peak and settling below 0.5 m; speed: simulated seconds per CPU second.",
         "",
         "| estimator | condition | stage-C relative estimate | stage-C relative GPS | stage-C tracking "
-        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | x real time (CPU) |",
-        "| --- | --- | --- | --- | --- | --- | --- | ---: |",
+        "| switch peak p50/p95 (m) | settled (runs), settling p50 (s) | NEES relative / quadrotor (3 dof) | x real time (CPU) "
+        "| wind RMS E / N (m/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | ---: | --- |",
     ]
     for g in summary["groups"]:
         sc, st = g.get("rms_stage_c") or {}, g.get("switch_transient") or {}
@@ -201,7 +216,10 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         peak, settle = st.get("peak_m") or {}, st.get("settling_s") or {}
         lines.append(
             f"| {g['estimator']} | {g['condition_id']} | {' | '.join(cells)} | {_f(peak.get('p50'))} / {_f(peak.get('p95'))} "
-            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_f(g.get('realtime_factor_cpu'), '.1f')} |"
+            f"| {st.get('settled', 0)}/{st.get('n', 0)}, {_f(settle.get('p50'), '.1f')} | {_nees_cell(g)} "
+            f"| {_f(g.get('realtime_factor_cpu'), '.1f')} "
+            f"| {_f(((g.get('wind_rms_mps') or {}).get('east') or {}).get('pooled'), '.2f')} / "
+            f"{_f(((g.get('wind_rms_mps') or {}).get('north') or {}).get('pooled'), '.2f')} |"
         )
     if summary.get("paired"):
         lines += [
