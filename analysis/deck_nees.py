@@ -17,10 +17,10 @@ from __future__ import annotations
 import argparse
 import datetime
 import platform
-import subprocess
 from pathlib import Path
 
 import numpy as np
+from wind_table import _commit  # the commit line of the printed figures (this folder's scripts)
 
 from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator
@@ -31,14 +31,6 @@ from shipnav.records import AttitudeCommand, GpsFix, GpsVelocity, ImuSample, Qua
 
 NS = 1_000_000_000
 MEASURED_STD_M = 0.03
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=Path(__file__).parent)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def _samples(path: Path, overrides: list[str], below_m: float) -> list[tuple[bool, float, float, float, float]]:

@@ -117,6 +117,7 @@ class DeckMotion(NamedTuple):
     alpha_Qp: np.ndarray  # its angular acceleration in Qp, rad/s^2
     cov: np.ndarray  # covariance of [v_z, omega_x, omega_y]
 
+
 VelocityPrior = Callable[[int], tuple[np.ndarray, np.ndarray] | None]
 """``stamp_ns -> (v_Qp_M, cov)``: the inertial estimate of the relative velocity, or None."""
 
@@ -339,7 +340,15 @@ class BfiRelativeFilter:
         return self._tag_att_std**2 + 0.5 * (frame.att_var[0] + frame.att_var[1])
 
     def _initial(
-        self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, R_Qp_M: np.ndarray, v0: np.ndarray, cov_v: np.ndarray, frame: _Frame
+        self,
+        x: np.ndarray,
+        P: np.ndarray,
+        z: np.ndarray,
+        R: np.ndarray,
+        R_Qp_M: np.ndarray,
+        v0: np.ndarray,
+        cov_v: np.ndarray,
+        frame: _Frame,
     ) -> None:
         """The state from the first detection: the deck's heave at its stationary spread about 0 (so that ``r + h``
         has the measurement's variance), the tilt as measured with its rate at the stationary spread."""
@@ -507,9 +516,7 @@ class BfiRelativeFilter:
         (w_h, z_h, _), (w_x, z_x, _), (w_y, z_y, _) = self._osc
         a_z = -(w_h**2) * x[_H] - 2.0 * z_h * w_h * x[_H + 1]
         omega_M = np.array([x[_TX + 1], x[_TY + 1], 0.0])
-        alpha_M = np.array(
-            [-(w_x**2) * x[_TX] - 2.0 * z_x * w_x * x[_TX + 1], -(w_y**2) * x[_TY] - 2.0 * z_y * w_y * x[_TY + 1], 0.0]
-        )
+        alpha_M = np.array([-(w_x**2) * x[_TX] - 2.0 * z_x * w_x * x[_TX + 1], -(w_y**2) * x[_TY] - 2.0 * z_y * w_y * x[_TY + 1], 0.0])
         J = np.zeros((3, N_STATE))
         J[0, _H + 1] = 1.0
         J[1:, _TX + 1] = R[:2, 0]

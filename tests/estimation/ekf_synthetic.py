@@ -190,7 +190,8 @@ def generate(cfg: SynthConfig, scenario: Scenario | None = None) -> SynthRun:
 
     # heave: two sinusoids at 0.8 and 1.25 times the period, random phases (a narrow band, as a ship's deck moves)
     w_h = 2 * math.pi / cfg.deck_heave_period_s
-    heave = [(0.6 * cfg.deck_heave_m, 1.25 * w_h, r_pad.uniform(0, 2 * math.pi)), (0.4 * cfg.deck_heave_m, 0.8 * w_h, r_pad.uniform(0, 2 * math.pi))]
+    phases = r_pad.uniform(0, 2 * math.pi, 2)
+    heave = [(0.6 * cfg.deck_heave_m, 1.25 * w_h, phases[0]), (0.4 * cfg.deck_heave_m, 0.8 * w_h, phases[1])]
 
     def pad_state(t: float, k_float: float) -> tuple[Transform, np.ndarray]:
         k0 = min(int(k_float), n - 2)

@@ -77,8 +77,8 @@ def nav_estimate(
 
     The deck's motion (``deck_model``): the pad's vertical velocity ``(R_E_M v_M)_z``, its angular velocity
     ``R_Qp_M omega_M``, and with the tilt oscillators ``(omega0, zeta)`` on, the angular acceleration they predict,
-    ``alpha = -omega0^2 tau - 2 zeta omega0 omega`` about the pad's x and y axes (:func:`~shipnav.estimation.graph.factors.deck_tilt_error`'s
-    tilt ``tau``); the vertical acceleration is 0 (the constant-twist model)."""
+    ``alpha = -omega0^2 tau - 2 zeta omega0 omega`` about the pad's x and y axes (the tilt ``tau`` of
+    :func:`~shipnav.estimation.graph.factors.deck_tilt_error`); the vertical acceleration is 0 (the constant-twist model)."""
     dt_ship = (stamp_ns - st.stamp_ns) / NS
     T_E_M = st.T_E_M.compose(gtsam.Pose3.Expmap(st.twist_M * dt_ship))
     R_E_M = T_E_M.rotation().matrix()
