@@ -79,7 +79,7 @@ def test_bfi_propagation_matches_numpy(thrust_mode: bool) -> None:
     j = np.array([x_ref[1], -x_ref[0], 0.0, x_ref[4], -x_ref[3], 0.0])
     P_ref = F @ P @ F.T + cv_process_noise(dt, psd) + gyro_var * dt * dt * np.outer(j, j)
     R_ref = RzT @ R_pad
-    _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu, mass, psd, gyro_var)
+    _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu, mass, psd, gyro_var, np.zeros((0, 3)))  # no deck oscillators
     np.testing.assert_allclose(x, x_ref, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(P, P_ref, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(R_pad, R_ref, rtol=1e-14, atol=1e-14)

@@ -37,8 +37,6 @@ from shipnav.records import (
     ShipTruth,
     TagDetection,
     TagDetections,
-    TargetBearing,
-    TargetPosition,
     records_equal,
 )
 
@@ -71,8 +69,7 @@ def test_round_trip_every_record_type(tmp_path: Path, records: list) -> None:
     got = read_records(path)
     _assert_same(got, _sorted(records))
     assert {type(r).__name__ for r in got} == {type(r).__name__ for r in records}
-    # every record type of shipnav.records but the PX4 target measurements (tests/io/test_ulog_targets.py)
-    assert {type(r) for r in records} == set(typing.get_args(Record)) - {TargetPosition, TargetBearing}
+    assert {type(r) for r in records} == set(typing.get_args(Record))  # every record type of shipnav.records
 
 
 def test_tag_decision_margin_keeps_float32_precision(tmp_path: Path) -> None:
