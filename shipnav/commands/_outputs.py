@@ -83,13 +83,16 @@ def owned(paths: Iterable[Path]) -> Iterator[None]:
 
     The lock is ``flock`` on ``.<name>.lock`` next to the output: the kernel drops it when
     the process ends however it ends, so a killed run never blocks its rerun; the file is
-    removed when the block exits.
+    removed when the block exits. A name whose folder does not exist yet (``compare --out a/b``
+    creates it) is not locked, and what is wrong with the name is left to the command's own checks.
     """
     import fcntl
 
     held: list[tuple[Path, int]] = []
     try:
         for path in sorted({Path(os.path.abspath(p)) for p in paths}):
+            if not path.parent.is_dir():  # a folder the command will create: no other run writes there yet
+                continue
             lock = _lock_path(path)
             while True:
                 fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
