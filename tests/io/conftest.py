@@ -26,6 +26,8 @@ from shipnav.records import (
     ShipTruth,
     TagDetection,
     TagDetections,
+    TargetBearing,
+    TargetPosition,
     WindTruth,
 )
 
@@ -76,6 +78,12 @@ def make_records(seed: int = 0, seconds: float = 3.0) -> list:
                     heading_bias_var_rad2=float(rng.uniform(0, 1)),
                     R_Qp_M=rot(),
                     inertial_valid=not valid,
+                    deck_model=valid,
+                    v_deck_mps=float(rng.normal()),
+                    a_deck_mps2=float(rng.normal()),
+                    omega_Qp_M=rng.normal(size=3),
+                    alpha_Qp_M=rng.normal(size=3),
+                    cov_deck=_spd(rng, 3),
                 )
             )
             out.append(AttitudeCommand(t + 5, *rng.normal(size=3).tolist(), float(rng.uniform(5, 20))))
@@ -87,6 +95,9 @@ def make_records(seed: int = 0, seconds: float = 3.0) -> list:
             out.append(GpsVelocity(t + 8, GpsSource.QUAD, rng.normal(size=3), _spd(rng, 3)))
             out.append(GpsVelocity(t + 9, GpsSource.SHIP, rng.normal(size=3), _spd(rng, 3)))
             out.append(BaroPressure(t + 16, float(rng.uniform(90000.0, 102000.0)), float(rng.uniform(0.0, 10.0))))
+            out.append(TargetPosition(t + 17, rng.normal(size=3), _spd(rng, 3)))
+            u = rng.normal(size=3)
+            out.append(TargetBearing(t + 18, u / np.linalg.norm(u)))
             out.append(
                 SensorBiasTruth(t + 10, float(rng.normal()), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3))
             )
