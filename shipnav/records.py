@@ -21,6 +21,7 @@ import numpy as np
 from shipnav.frames import Transform
 
 __all__ = [
+    "UNKNOWN_WIND_VAR",
     "AttitudeCommand",
     "CameraImage",
     "CameraInfo",
@@ -38,7 +39,6 @@ __all__ = [
     "ShipTruth",
     "TagDetection",
     "TagDetections",
-    "UNKNOWN_WIND_VAR",
     "WindTruth",
     "records_equal",
 ]

@@ -22,7 +22,17 @@ import numpy as np
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.frames import yaw_from_R
-from shipnav.records import UNKNOWN_WIND_VAR, EstimatorEvent, NavEstimate, QuadTruth, Record, SensorBiasTruth, ShipTruth, TagDetections, WindTruth
+from shipnav.records import (
+    UNKNOWN_WIND_VAR,
+    EstimatorEvent,
+    NavEstimate,
+    QuadTruth,
+    Record,
+    SensorBiasTruth,
+    ShipTruth,
+    TagDetections,
+    WindTruth,
+)
 
 __all__ = ["TruthEstimator"]
 

@@ -81,7 +81,9 @@ class WindObserver:
         self.P = np.eye(self.n) * UNKNOWN_WIND_VAR
         self._prior_var = np.array([cfg.initial_std_mps**2] * 2 + [sensors.accel_bias_std_mps2**2] * 2 + [heading_std_rad**2])[: self.n]
         q_w = 2.0 * cfg.gust_std_mps**2 / cfg.gust_tau_s
-        self._q = np.array([q_w, q_w] + [cfg.accel_bias_walk_std_mps2**2] * 2 + [math.radians(cfg.heading_bias_walk_std_dps) ** 2])[: self.n]
+        self._q = np.array([q_w, q_w] + [cfg.accel_bias_walk_std_mps2**2] * 2 + [math.radians(cfg.heading_bias_walk_std_dps) ** 2])[
+            : self.n
+        ]
         self._accel_var = sensors.accel_noise_std_mps2**2
         self._model_var = cfg.specific_force_std_mps2**2
         self._att_var = math.radians(sensors.attitude_noise_std_deg) ** 2
@@ -156,9 +158,13 @@ class WindObserver:
         nis = float(r @ np.linalg.solve(S0, r))
         if nis > self._gate:
             self.rejects += 1
-            self.events.append(EstimatorEvent(stamp_ns, self.source, "gate_reject", f"wind: NIS {nis:.1f} > {self._gate:.1f} ({self.rejects} in a row)"))
+            self.events.append(
+                EstimatorEvent(stamp_ns, self.source, "gate_reject", f"wind: NIS {nis:.1f} > {self._gate:.1f} ({self.rejects} in a row)")
+            )
             if self.rejects >= self.cfg.max_consecutive_rejects:
-                self.events.append(EstimatorEvent(stamp_ns, self.source, "reset", "wind re-initialised on the drag after repeated rejections"))
+                self.events.append(
+                    EstimatorEvent(stamp_ns, self.source, "reset", "wind re-initialised on the drag after repeated rejections")
+                )
                 self._initialise(stamp_ns, f, R_rep, v, heading_bias_rad if not self.estimate_heading else float(self.x[4]))
             return
         self.rejects = 0

@@ -15,7 +15,18 @@ from scipy.spatial.transform import Rotation
 from shipnav.frames import Datum, Transform, geodetic_to_enu, relative_position_bfi, yaw_from_R
 from shipnav.io.log_source import read_status
 from shipnav.io.logs import open_log
-from shipnav.records import GpsFix, GpsSource, MissionPhase, NavEstimate, Phase, QuadTruth, SensorBiasTruth, ShipTruth, TagDetections, WindTruth
+from shipnav.records import (
+    GpsFix,
+    GpsSource,
+    MissionPhase,
+    NavEstimate,
+    Phase,
+    QuadTruth,
+    SensorBiasTruth,
+    ShipTruth,
+    TagDetections,
+    WindTruth,
+)
 
 __all__ = ["RunSeries", "load_series", "phase_at"]
 

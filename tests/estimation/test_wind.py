@@ -49,7 +49,7 @@ def _fly(
     yaw = 0.6
     for i in range(int(duration_s * IMU_HZ)):
         t = i / IMU_HZ
-        stamp = int(round(t * NS))
+        stamp = round(t * NS)
         v = np.zeros(3) if hover else np.array([4.0 * math.sin(0.11 * t), 3.0 * math.cos(0.07 * t + 0.5), 0.3 * math.sin(0.3 * t)])
         R_true = R_from_euler_zyx(0.05 * math.sin(0.5 * t), 0.08 * math.cos(0.4 * t), yaw)
         va_Q = R_true.T @ (v - wind_E)
@@ -66,7 +66,7 @@ def _fly(
                 observer.update(stamp, v_meas, cov_v, heading_bias_rad, heading_var)
             else:
                 observer.update(stamp, v_meas, cov_v)
-    return observer.wind_at(int(round(duration_s * NS)))[0]
+    return observer.wind_at(round(duration_s * NS))[0]
 
 
 def test_before_the_first_update_the_wind_is_unknown():

@@ -23,7 +23,7 @@ NS = 1_000_000_000
 def _estimate(t_s: float, wind: np.ndarray | None) -> NavEstimate:
     extra = {} if wind is None else {"wind_E_mps": wind, "cov_wind": np.diag([0.04, 0.09, 0.25]) + 0.01 * np.eye(3)[::-1]}
     return NavEstimate(
-        stamp_ns=int(round(t_s * NS)),
+        stamp_ns=round(t_s * NS),
         p_E_Q=np.array([1.0, 2.0, 10.0]),
         v_E_Q=np.zeros(3),
         yaw_rad=0.2,
@@ -46,7 +46,7 @@ def _log(path: Path, offset: np.ndarray, early_offset: np.ndarray, n_s: int = 40
     with LogWriter(path) as log:
         for k in range(n_s * 10):
             t = k / 10.0
-            stamp = int(round(t * NS))
+            stamp = round(t * NS)
             log.write(QuadTruth(stamp, Transform(np.eye(3), np.array([1.0, 2.0, 10.0])), np.zeros(3), np.zeros(3)))
             log.write(ShipTruth(stamp, Transform(np.eye(3), np.zeros(3)), np.zeros(3)))
             log.write(WindTruth(stamp, _true_wind(t)))

@@ -59,7 +59,9 @@ def summarize(plan: SweepPlan, records: Any) -> dict[str, Any]:
             stage_c = aggregate_phase_rms({"stage_c": (r.get("rms") or {}).get(p) or {}} for r in ok for p in STAGE_C).get("stage_c", {})
             transients = [r["switch_transient"] for r in ok if (r.get("switch_transient") or {}).get("peak_m") is not None]
             settled = [t["settling_s"] for t in transients if t.get("settling_s") is not None]
-            wind = aggregate_phase_rms({"wind": {k: (r.get("wind_rms_mps") or {}).get(k) for k in ("east", "north")}} for r in ok).get("wind", {})
+            wind = aggregate_phase_rms({"wind": {k: (r.get("wind_rms_mps") or {}).get(k) for k in ("east", "north")}} for r in ok).get(
+                "wind", {}
+            )
             sim_s, cpu_s = sum(r.get("sim_time_s") or 0.0 for r in ok), sum(r.get("cpu_time_s") or 0.0 for r in ok)
             groups.append(
                 {

@@ -1,0 +1,103 @@
+"""Print the wind observer's RMS error for several gust scales, on flights with perfect inputs (docs/decisions.md).
+
+Usage: python analysis/wind_observer_fit.py SCENARIO:SEED [SCENARIO:SEED ...] [--gust 0.5,1,1.5,2,3]
+
+Each flight is the mission flown on the `truth` oracle; beside it, one
+`shipnav.estimation.wind.WindObserver` per gust scale (`[estimator.wind] gust_std_mps`) is fed the
+IMU with the true ground velocity (std 0.1 m/s assumed) and the true heading bias (so that
+only the observer's own model is measured, not an estimator's velocity or heading). Printed: the
+wind RMS per horizontal axis of E from 20 s after the start (`shipnav.metrics_core.wind_rms`),
+with the commit, machine and date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import platform
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from shipnav.beliefs import belief_view
+from shipnav.control.mission import Mission
+from shipnav.estimation.base import create_estimator
+from shipnav.estimation.wind import WindObserver
+from shipnav.frames import GRAVITY_MPS2
+from shipnav.io.scenario import load_scenario
+from shipnav.metrics_core import wind_rms
+from shipnav.overrides import apply_override
+from shipnav.records import AttitudeCommand, ImuSample, QuadTruth, SensorBiasTruth, WindTruth
+from shipnav.sim.world import World
+
+NS = 1_000_000_000
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=Path(__file__).parent)
+        return out.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def fly(scenario_name: str, seed: int, gusts: list[float]) -> dict[float, dict[str, float | None]]:
+    scn = load_scenario(scenario_name)
+    world = World(scn, seed)
+    oracle = create_estimator("truth", scn)
+    mission = Mission(scn)
+    observers = {g: WindObserver(belief_view(apply_override(scn, "estimator.wind.gust_std_mps", g)), estimate_heading=False) for g in gusts}
+    series: dict[float, tuple[list, list, list, list]] = {g: ([], [], [], []) for g in gusts}
+    command = AttitudeCommand(0, 0.0, 0.0, 0.0, scn.vehicle.mass_kg * GRAVITY_MPS2)
+    quad = wind = bias = None
+    tick = round(NS / scn.control.relative_rate_hz)
+    t = 0
+    while t < scn.scenario.duration_s * NS:
+        t += tick
+        for r in world.step(command, t):
+            oracle.process(r)
+            if isinstance(r, QuadTruth):
+                quad = r
+            elif isinstance(r, WindTruth):
+                wind = r
+            elif isinstance(r, SensorBiasTruth):
+                bias = r
+            elif isinstance(r, ImuSample) and quad is not None and bias is not None:
+                for obs in observers.values():
+                    if obs.add_imu(r.stamp_ns, r.specific_force_Q_mps2, r.R_E_Q_reported):
+                        obs.update(r.stamp_ns, quad.v_E_Q, np.eye(3) * 0.01, bias.heading_bias_rad, 0.0)
+        if world.contact is not None:
+            break
+        status = mission.update(t, oracle.estimate(t))
+        command = status.command
+        if status.finished is not None:
+            break
+        if wind is not None:
+            for g, obs in observers.items():
+                w, P = obs.wind_at(t)
+                for column, value in zip(series[g], (t / NS, w, P, wind.wind_E_mps), strict=True):
+                    column.append(value)
+    return {g: wind_rms(*(np.array(c) for c in series[g])) for g in gusts}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument("flights", nargs="+", help="SCENARIO:SEED")
+    parser.add_argument("--gust", default="0.5,1,1.5,2,3", help="comma list of gust_std_mps values")
+    args = parser.parse_args()
+    gusts = [float(g) for g in args.gust.split(",")]
+    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    print(f"commit {_commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {now}")
+    print()
+    print("| flight | " + " | ".join(f"gust {g:g} m/s: RMS E / N (m/s)" for g in gusts) + " |")
+    print("| --- |" + " --- |" * len(gusts))
+    for flight in args.flights:
+        name, seed = flight.split(":")
+        res = fly(name, int(seed), gusts)
+        print(f"| {flight} | " + " | ".join(f"{res[g]['east']:.2f} / {res[g]['north']:.2f}" for g in gusts) + " |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
