@@ -205,6 +205,8 @@ def _wind_figure(series: RunSeries, out_dir: Path) -> Path | None:
         axk.plot(t, est, color="C2", lw=0.9, label=f"estimate ({series.extra.get('estimator', 'estimate')})")
         if truth is not None:
             axk.plot(series.wind[0], series.wind[1][:, k], color="k", lw=0.6, label="truth (/truth/wind)")
+        shown = np.concatenate([est[known], [] if truth is None else series.wind[1][:, k]])
+        axk.set_ylim(float(np.nanmin(shown)) - 3.0, float(np.nanmax(shown)) + 3.0)  # the prior's band would flatten the rest
         rms_k = None if score is None else score[name]
         axk.set_ylabel(f"wind {name} (m/s)" + ("" if rms_k is None else f"\nRMS {rms_k:.2f}"))
     axes[0].legend(fontsize=8, loc="upper right")
