@@ -23,6 +23,7 @@ from shipnav.frames import Transform
 __all__ = [
     "UNKNOWN_WIND_VAR",
     "AttitudeCommand",
+    "BaroPressure",
     "CameraImage",
     "CameraInfo",
     "EstimatorEvent",
@@ -39,6 +40,8 @@ __all__ = [
     "ShipTruth",
     "TagDetection",
     "TagDetections",
+    "TargetBearing",
+    "TargetPosition",
     "WindTruth",
     "records_equal",
 ]
@@ -111,6 +114,18 @@ class GpsVelocity:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class BaroPressure:
+    """A barometer's static pressure, Pa, with its variance, Pa^2 (0: unknown), as ``sensor_msgs/FluidPressure``.
+
+    The altitude it stands for is :func:`shipnav.atmosphere.altitude_from_pressure`.
+    """
+
+    stamp_ns: int
+    pressure_pa: float
+    variance_pa2: float = 0.0
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class TagDetection:
     """One AprilTag seen in one frame.
 
@@ -162,6 +177,27 @@ class CameraImage:
     stamp_ns: int
     format: str
     data: bytes
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TargetPosition:
+    """The landing target's position relative to the vehicle from another estimator or sensor
+    (PX4's ``landing_target_pose``), not a tag detection: ``p_rel_E_m`` is target minus vehicle
+    along E's axes (ENU, in the heading of the log's own attitude report), ``cov_m2`` its 3x3
+    covariance, NaN on the diagonal where the source gives no variance."""
+
+    stamp_ns: int
+    p_rel_E_m: np.ndarray
+    cov_m2: np.ndarray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TargetBearing:
+    """A beacon sensor's line of sight to the target (PX4's ``irlock_report``): ``u_Q`` the unit
+    vector towards it in the body frame (FLU), without range."""
+
+    stamp_ns: int
+    u_Q: np.ndarray
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -237,6 +273,13 @@ class NavEstimate:
     inertial_valid: bool = True
     wind_E_mps: np.ndarray = _zeros(3)
     cov_wind: np.ndarray = field(default_factory=lambda: np.eye(3) * UNKNOWN_WIND_VAR)
+    # the deck's motion for the touchdown, from the estimator's deck model (deck_model False: not estimated, all zero)
+    deck_model: bool = False
+    v_deck_mps: float = 0.0  # the pad's vertical velocity (up; Qp's z is E's)
+    a_deck_mps2: float = 0.0  # its vertical acceleration as the deck model predicts it
+    omega_Qp_M: np.ndarray = _zeros(3)  # the pad's angular velocity resolved in Qp, rad/s
+    alpha_Qp_M: np.ndarray = _zeros(3)  # its angular acceleration as the deck model predicts it, rad/s^2
+    cov_deck: np.ndarray = _zeros(3, 3)  # covariance of [v_deck_mps, omega_Qp_M x, omega_Qp_M y]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -273,9 +316,12 @@ Record = (
     ImuSample
     | GpsFix
     | GpsVelocity
+    | BaroPressure
     | TagDetections
     | CameraInfo
     | CameraImage
+    | TargetPosition
+    | TargetBearing
     | QuadTruth
     | ShipTruth
     | WindTruth

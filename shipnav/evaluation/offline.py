@@ -38,15 +38,29 @@ from shipnav.io.mcap_log import LogWriter
 from shipnav.io.ros_convert import ROLE_TOPICS, ROLE_TYPES
 from shipnav.io.scenario import load_scenario, parse_scenario
 from shipnav.io.topic_maps import load_topic_map
-from shipnav.io.ulog import UlogReader
+from shipnav.io.ulog import UlogReader, check_imu_rotation
 from shipnav.overrides import apply_override
-from shipnav.records import NS_PER_S, CameraInfo, EstimatorEvent, GpsFix, GpsSource, GpsVelocity, ImuSample, NavEstimate, TagDetections
+from shipnav.records import (
+    NS_PER_S,
+    BaroPressure,
+    CameraInfo,
+    EstimatorEvent,
+    GpsFix,
+    GpsSource,
+    GpsVelocity,
+    ImuSample,
+    NavEstimate,
+    TagDetections,
+    TargetBearing,
+    TargetPosition,
+)
 from shipnav.vision.pipeline import Redetector
 
 __all__ = ["OfflineResult", "load_topic_map", "replay", "run_estimator_over_log", "scenario_of"]
 
-_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, TagDetections, CameraInfo)
-_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "tag", "camera_info")
+_MEASUREMENTS = (ImuSample, GpsFix, GpsVelocity, BaroPressure, TagDetections, CameraInfo)
+_MEASUREMENT_ROLES = ("imu", "gps", "ship_gps", "gps_vel", "ship_gps_vel", "baro", "tag", "camera_info", "target", "target_bearing")
+_TARGETS = (TargetPosition, TargetBearing)  # read and counted, not fused
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,10 +81,14 @@ class OfflineResult:
 
 
 def _check_topic_map(log_path: Path, topic_map: dict[str, str], present: dict) -> None:
-    """An explicitly mapped role must name a topic of the log with a type of that role: checked before any output is written."""
+    """An explicitly mapped role must name a topic of the log with a type of that role: checked before any output is written.
+    A role a preset names (not in ``topic_map.required``, :class:`~shipnav.io.topic_maps.TopicMap`) may be absent."""
+    required = getattr(topic_map, "required", topic_map)
     for role, topic in topic_map.items():
         if role not in ROLE_TYPES:
             raise LogError(f"topic map: unknown role {role!r}; known roles: {', '.join(ROLE_TOPICS)}")
+        if topic not in present and role not in required:
+            continue
         if topic not in present:
             found = ", ".join(sorted(present)) or "none"
             raise LogError(f"{log_path}: no topic {topic} (mapped to {role}); topics found: {found}")
@@ -172,8 +190,7 @@ def run_estimator_over_log(
         present = reader.topics()
         if isinstance(reader, UlogReader):
             reader.check_topic_map(topic_map or {})
-            if imu_rotation is not None:
-                raise LogError(f"{log_path}: --imu-rpy-deg is for ROS logs; a ULog's IMU is in PX4's body frame")
+            check_imu_rotation(reader, imu_rotation, log_path)
         else:
             _check_topic_map(log_path, topic_map or {}, present)
         if roles["imu"] not in present:
@@ -202,6 +219,7 @@ def run_estimator_over_log(
         next_ns: int | None = None
         n_meas, first_ns, last_ns, n_fixes = 0, None, None, 0
         n_tags = 0
+        unused: dict[str, int] = {}  # target records the estimators do not fuse, by type
         with LogWriter(
             out_path,
             force=force,
@@ -218,6 +236,9 @@ def run_estimator_over_log(
                         writer.write(found)
                         n_tags += len(found.detections)
                         record = found
+                if isinstance(record, _TARGETS):
+                    unused[type(record).__name__] = unused.get(type(record).__name__, 0) + 1
+                    continue
                 if not isinstance(record, _MEASUREMENTS):
                     continue
                 n_meas += 1
@@ -241,6 +262,10 @@ def run_estimator_over_log(
                     events.append(ev)
                 if progress is not None and n_meas % 500 == 0:
                     progress(n_meas, total)
+            for name, n in unused.items():
+                note = f"{log_path}: {n} {name} records not used: the estimators fuse tag detections, not another target estimate"
+                warnings.append(note)
+                events.append(EstimatorEvent(last_ns or 0, estimator_name, "input", note))
             for reason, n in getattr(reader, "dropped", {}).items():  # what the reader left out or noted (io.real_sensors)
                 note = f"{log_path}: {n} {reason}"
                 warnings.append(note)

@@ -30,6 +30,7 @@ from shipnav.records import (
     NS_PER_S,
     UNKNOWN_WIND_VAR,
     AttitudeCommand,
+    BaroPressure,
     CameraImage,
     CameraInfo,
     EstimatorEvent,
@@ -46,6 +47,8 @@ from shipnav.records import (
     ShipTruth,
     TagDetection,
     TagDetections,
+    TargetBearing,
+    TargetPosition,
     WindTruth,
 )
 
@@ -74,6 +77,7 @@ FRAME_CAMERA = "camera"
 FRAME_PAD = "pad"
 FRAME_GPS = "gps"
 FRAME_SHIP_GPS = "ship_gps"
+FRAME_BARO = "baro"
 
 #: role -> default topic of the records the reader turns back into records.
 ROLE_TOPICS: dict[str, str] = {
@@ -82,9 +86,12 @@ ROLE_TOPICS: dict[str, str] = {
     "ship_gps": "/ship/gps/fix",
     "gps_vel": "/gps/vel",
     "ship_gps_vel": "/ship/gps/vel",
+    "baro": "/baro/pressure",
     "tag": "/camera/tag_detections",
     "image": "/camera/image/compressed",
     "camera_info": "/camera/camera_info",
+    "target": "/target/position",
+    "target_bearing": "/target/bearing",
     "quad_truth": "/truth/quad",
     "ship_truth": "/truth/ship",
     "wind_truth": "/truth/wind",
@@ -103,9 +110,12 @@ ROLE_TYPES: dict[str, tuple[str, ...]] = {
     "ship_gps": ("sensor_msgs/msg/NavSatFix", "px4_msgs/msg/SensorGps", "px4_msgs/msg/VehicleGpsPosition"),
     "gps_vel": ("geometry_msgs/msg/TwistWithCovarianceStamped", "geometry_msgs/msg/TwistStamped"),
     "ship_gps_vel": ("geometry_msgs/msg/TwistWithCovarianceStamped",),
+    "baro": ("sensor_msgs/msg/FluidPressure", "px4_msgs/msg/VehicleAirData", "px4_msgs/msg/SensorBaro"),
     "tag": ("shipnav_msgs/msg/TagDetectionArray", "apriltag_msgs/msg/AprilTagDetectionArray"),
     "image": ("sensor_msgs/msg/CompressedImage",),
     "camera_info": ("sensor_msgs/msg/CameraInfo",),
+    "target": ("geometry_msgs/msg/PointStamped", "geometry_msgs/msg/PoseWithCovarianceStamped"),
+    "target_bearing": ("geometry_msgs/msg/Vector3Stamped",),
     "quad_truth": ("nav_msgs/msg/Odometry",),
     "ship_truth": ("nav_msgs/msg/Odometry",),
     "wind_truth": ("geometry_msgs/msg/Vector3Stamped",),
@@ -294,6 +304,18 @@ def _enc_gps_vel(r: GpsVelocity, topic: str | None) -> list[Encoded]:
     return [(topic or default, msgtype, stamp, stamp, data)]
 
 
+_FLUID = "sensor_msgs/msg/FluidPressure"
+
+
+def _enc_baro(r: BaroPressure, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "BaroPressure")
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(_FLUID, (FRAME_BARO,)).pack(
+        CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_BARO), float(r.pressure_pa), float(r.variance_pa2)
+    )
+    return [(topic or ROLE_TOPICS["baro"], _FLUID, stamp, stamp, data)]
+
+
 def _apriltag_detection_values(d: TagDetection) -> list[Any]:
     """``apriltag_msgs/AprilTagDetection`` fields of ``d`` (goodness 0) for :func:`cdr_struct`."""
     return [
@@ -353,6 +375,31 @@ def _enc_camera_info(r: CameraInfo, topic: str | None) -> list[Encoded]:
         roi=_T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
     )
     return [(topic or ROLE_TOPICS["camera_info"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_target(r: TargetPosition, topic: str | None) -> list[Encoded]:
+    """``geometry_msgs/PoseWithCovarianceStamped`` (frame ``enu``, the position relative to the vehicle;
+    the orientation is not measured: identity, with variance -1 as REP 145 marks what is not given)."""
+    stamp = _check_stamp(r.stamp_ns, "TargetPosition")
+    msgtype = "geometry_msgs/msg/PoseWithCovarianceStamped"
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = np.asarray(r.cov_m2, dtype=float).reshape(3, 3)
+    cov[3, 3] = cov[4, 4] = cov[5, 5] = -1.0
+    T = _T
+    pose = T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](*np.asarray(r.p_rel_E_m, dtype=float)),
+        orientation=T["geometry_msgs/msg/Quaternion"](0.0, 0.0, 0.0, 1.0),
+    )
+    msg = T[msgtype](header=_header(stamp, FRAME_ENU), pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov.ravel()))
+    return [(topic or ROLE_TOPICS["target"], msgtype, stamp, stamp, _serialize(msg, msgtype))]
+
+
+def _enc_target_bearing(r: TargetBearing, topic: str | None) -> list[Encoded]:
+    stamp = _check_stamp(r.stamp_ns, "TargetBearing")
+    msgtype = "geometry_msgs/msg/Vector3Stamped"
+    sec, nanosec = divmod(stamp, NS_PER_S)
+    data = cdr_struct(msgtype, (FRAME_BASE,)).pack(CDR_LE_HEADER, sec, nanosec, cdr_string(FRAME_BASE), *_values(r.u_Q, 3))
+    return [(topic or ROLE_TOPICS["target_bearing"], msgtype, stamp, stamp, data)]
 
 
 _ODOM = "nav_msgs/msg/Odometry"
@@ -474,6 +521,12 @@ def _enc_estimate(r: NavEstimate, topic: str | None) -> list[Encoded]:
         *_values(r.cov_relative, 36),
         *_values(r.wind_E_mps, 3),
         *_values(r.cov_wind, 9),
+        bool(r.deck_model),
+        float(r.v_deck_mps),
+        float(r.a_deck_mps2),
+        *_values(r.omega_Qp_M, 3),
+        *_values(r.alpha_Qp_M, 3),
+        *_values(r.cov_deck, 9),
     )
     out: list[Encoded] = [(topic or ROLE_TOPICS["estimate"], msgtype, stamp, stamp, data)]
     R_E_Qp = rot_z(float(r.yaw_rad))
@@ -568,9 +621,12 @@ _ENCODERS: dict[type, Callable[[Any, str | None], list[Encoded]]] = {
     ImuSample: _enc_imu,
     GpsFix: _enc_gps_fix,
     GpsVelocity: _enc_gps_vel,
+    BaroPressure: _enc_baro,
     TagDetections: _enc_tags,
     CameraImage: _enc_image,
     CameraInfo: _enc_camera_info,
+    TargetPosition: _enc_target,
+    TargetBearing: _enc_target_bearing,
     QuadTruth: _enc_quad_truth,
     ShipTruth: _enc_ship_truth,
     WindTruth: _enc_wind,
@@ -674,6 +730,10 @@ def _dec_gps_vel(source: GpsSource) -> Callable[[Any, int, int], GpsVelocity]:
     return dec
 
 
+def _dec_baro(m: Any, log_ns: int, pub_ns: int) -> BaroPressure:
+    return BaroPressure(stamp_ns=ns_from_time(m.header.stamp), pressure_pa=float(m.fluid_pressure), variance_pa2=float(m.variance))
+
+
 def _points(value: Any, n: int) -> np.ndarray:
     """apriltag_msgs points: ``Point`` messages (x, y), or a flat float64 array (older apriltag_msgs)."""
     if isinstance(value, np.ndarray):
@@ -720,6 +780,19 @@ def _dec_camera_info(m: Any, log_ns: int, pub_ns: int) -> CameraInfo:
         D=np.array(m.d, dtype=float),
         distortion_model=str(m.distortion_model),
     )
+
+
+def _dec_target(m: Any, log_ns: int, pub_ns: int) -> TargetPosition:
+    """A PointStamped (no covariance: NaN) or a PoseWithCovarianceStamped (its position block) of the target relative to the vehicle."""
+    if hasattr(m, "point"):
+        return TargetPosition(ns_from_time(m.header.stamp), _xyz(m.point), np.diag([math.nan] * 3))
+    return TargetPosition(ns_from_time(m.header.stamp), _xyz(m.pose.pose.position), _arr(m.pose.covariance, (6, 6))[:3, :3].copy())
+
+
+def _dec_target_bearing(m: Any, log_ns: int, pub_ns: int) -> TargetBearing:
+    u = _xyz(m.vector)
+    norm = float(np.linalg.norm(u))
+    return TargetBearing(ns_from_time(m.header.stamp), u / norm if norm > 0.0 else u)
 
 
 def _dec_quad_truth(m: Any, log_ns: int, pub_ns: int) -> QuadTruth:
@@ -778,6 +851,7 @@ def _dec_estimate(m: Any, log_ns: int, pub_ns: int) -> NavEstimate:
         R_Qp_M=_arr(m.pad_rotation_bfi, (3, 3)),
         inertial_valid=bool(m.inertial_valid),
         **_wind_fields(m),
+        **_deck_fields(m),
     )
 
 
@@ -786,6 +860,20 @@ def _wind_fields(m: Any) -> dict[str, np.ndarray]:
     if not hasattr(m, "wind_enu_mps"):
         return {}
     return {"wind_E_mps": _xyz(m.wind_enu_mps), "cov_wind": _arr(m.cov_wind, (3, 3))}
+
+
+def _deck_fields(m: Any) -> dict[str, Any]:
+    """The deck fields of a NavEstimate message; none in a log written before they existed (the record's defaults)."""
+    if not hasattr(m, "deck_model"):
+        return {}
+    return {
+        "deck_model": bool(m.deck_model),
+        "v_deck_mps": float(m.deck_vertical_velocity_mps),
+        "a_deck_mps2": float(m.deck_vertical_acceleration_mps2),
+        "omega_Qp_M": _xyz(m.pad_angular_velocity_bfi_radps),
+        "alpha_Qp_M": _xyz(m.pad_angular_acceleration_bfi_radps2),
+        "cov_deck": _arr(m.cov_deck, (3, 3)),
+    }
 
 
 def _dec_attitude_cmd(m: Any, log_ns: int, pub_ns: int) -> AttitudeCommand:
@@ -844,6 +932,12 @@ def _dec_px4_gps(source: GpsSource) -> Callable[[Any, int, int], GpsFix]:
     return dec
 
 
+def _dec_px4_baro(m: Any, log_ns: int, pub_ns: int) -> BaroPressure:
+    """``px4_msgs/VehicleAirData`` (``baro_pressure_pa``) or ``px4_msgs/SensorBaro`` (``pressure``), Pa; variance unknown (0)."""
+    pressure = m.baro_pressure_pa if hasattr(m, "baro_pressure_pa") else m.pressure
+    return BaroPressure(stamp_ns=log_ns, pressure_pa=float(pressure))
+
+
 def attitude_of(msgtype: str, m: Any) -> np.ndarray | None:
     """``R_E_Q`` from a message of the ``attitude`` role; None where it holds no orientation (REP 145)."""
     if msgtype == "px4_msgs/msg/VehicleAttitude":
@@ -863,6 +957,8 @@ def decode_role(role: str, msgtype: str, msg: Any, log_time_ns: int, publish_tim
             return _dec_px4_imu(msg, log_time_ns, publish_time_ns)
         if role in ("gps", "ship_gps"):
             return _dec_px4_gps(GpsSource.QUAD if role == "gps" else GpsSource.SHIP)(msg, log_time_ns, publish_time_ns)
+        if role == "baro":
+            return _dec_px4_baro(msg, log_time_ns, publish_time_ns)
     return _DECODERS[role](msg, log_time_ns, publish_time_ns)
 
 
@@ -872,9 +968,12 @@ _DECODERS: dict[str, Callable[[Any, int, int], Record]] = {
     "ship_gps": _dec_gps_fix(GpsSource.SHIP),
     "gps_vel": _dec_gps_vel(GpsSource.QUAD),
     "ship_gps_vel": _dec_gps_vel(GpsSource.SHIP),
+    "baro": _dec_baro,
     "tag": _dec_tags,
     "image": _dec_image,
     "camera_info": _dec_camera_info,
+    "target": _dec_target,
+    "target_bearing": _dec_target_bearing,
     "quad_truth": _dec_quad_truth,
     "ship_truth": _dec_ship_truth,
     "wind_truth": _dec_wind,
