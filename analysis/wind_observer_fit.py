@@ -15,10 +15,9 @@ from __future__ import annotations
 import argparse
 import datetime
 import platform
-import subprocess
-from pathlib import Path
 
 import numpy as np
+import wind_table
 
 from shipnav.beliefs import belief_view
 from shipnav.control.mission import Mission
@@ -32,14 +31,6 @@ from shipnav.records import AttitudeCommand, ImuSample, QuadTruth, SensorBiasTru
 from shipnav.sim.world import World
 
 NS = 1_000_000_000
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=Path(__file__).parent)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def fly(scenario_name: str, seed: int, gusts: list[float]) -> dict[float, dict[str, float | None]]:
@@ -88,7 +79,7 @@ def main() -> int:
     args = parser.parse_args()
     gusts = [float(g) for g in args.gust.split(",")]
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"commit {_commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {now}")
+    print(f"commit {wind_table._commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {now}")
     print()
     print("| flight | " + " | ".join(f"gust {g:g} m/s: RMS E / N (m/s)" for g in gusts) + " |")
     print("| --- |" + " --- |" * len(gusts))
