@@ -79,7 +79,25 @@ def test_bfi_propagation_matches_numpy(thrust_mode: bool) -> None:
     j = np.array([x_ref[1], -x_ref[0], 0.0, x_ref[4], -x_ref[3], 0.0])
     P_ref = F @ P @ F.T + cv_process_noise(dt, psd) + gyro_var * dt * dt * np.outer(j, j)
     R_ref = RzT @ R_pad
-    _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu, mass, psd, gyro_var)
+    # the deck oscillators on states 6-11: F_k = I + A dt + A^2 dt^2 / 2, forcing q [[dt^3/3, dt^2/2], [dt^2/2, dt]]
+    osc = np.array([[0.84, 0.1, 0.15], [0.79, 0.2, 1e-4], [0.79, 0.2, 2e-3]])
+    x12, P12 = np.concatenate([x, rng.normal(size=6)]), _spd(rng, 12)
+    P12[:6, :6] = P
+    F12, Q12 = np.eye(12), np.zeros((12, 12))
+    F12[:6, :6] = F
+    Q12[:6, :6] = cv_process_noise(dt, psd) + gyro_var * dt * dt * np.outer(j, j)
+    for k, (w, z, q) in enumerate(osc):
+        A = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+        b = 6 + 2 * k
+        F12[b : b + 2, b : b + 2] = np.eye(2) + A * dt + A @ A * dt * dt / 2
+        Q12[b : b + 2, b : b + 2] = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    x12_ref = np.concatenate([x_ref, F12[6:, 6:] @ x12[6:]])
+    P12_ref = F12 @ P12 @ F12.T + Q12
+    R12 = R_pad.copy()
+    _propagate_bfi(x12, P12, R12, dt, dpsi, a_in, roll, pitch, thrust_mode, mu, mass, psd, gyro_var, osc)
+    np.testing.assert_allclose(x12, x12_ref, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(P12, P12_ref, rtol=1e-12, atol=1e-12)
+    _propagate_bfi(x, P, R_pad, dt, dpsi, a_in, roll, pitch, thrust_mode, mu, mass, psd, gyro_var, osc)  # 6 states: no oscillators
     np.testing.assert_allclose(x, x_ref, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(P, P_ref, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(R_pad, R_ref, rtol=1e-14, atol=1e-14)
