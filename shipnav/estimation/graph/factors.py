@@ -51,6 +51,7 @@ __all__ = [
 ]
 
 _E_Z = np.array([0.0, 0.0, 1.0])
+_EYE3 = np.eye(3)
 
 
 def so3_right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
@@ -107,6 +108,19 @@ def gps_bias_factor(
     """Factor of :func:`gps_bias_error` on ``(pose_key: Pose3, bias_key: Vector3)``."""
     z = np.asarray(z_E, dtype=float).copy()
     lever = None if lever_B is None or not np.any(lever_B) else np.asarray(lever_B, dtype=float).copy()
+    if lever is None:  # gps_bias_error's arithmetic without a lever arm
+
+        def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+            keys = this.keys()
+            T = values.atPose3(keys[0])
+            e = T.translation() + values.atVector(keys[1]) - z
+            if H is not None:
+                H_pose = np.zeros((3, 6))
+                H_pose[:, 3:] = T.rotation().matrix()
+                H[0], H[1] = H_pose, _EYE3
+            return e
+
+        return gtsam.CustomFactor(noise, [pose_key, bias_key], error)
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
         keys = this.keys()
@@ -145,13 +159,17 @@ def heading_attitude_factor(
     pose_key: int, heading_key: int, R_E_Q_reported: np.ndarray, noise: gtsam.noiseModel.Base
 ) -> gtsam.CustomFactor:
     """Factor of :func:`heading_attitude_error` on ``(pose_key: Pose3, heading_key: double)``."""
-    R_rep = np.asarray(R_E_Q_reported, dtype=float).copy()
+    R_rep_T = np.asarray(R_E_Q_reported, dtype=float).copy().T
 
-    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:  # heading_attitude_error's arithmetic
         keys = this.keys()
-        e, J = heading_attitude_error(values.atPose3(keys[0]), values.atDouble(keys[1]), R_rep)
+        R = values.atPose3(keys[0]).rotation().matrix()
+        e = gtsam.Rot3.Logmap(gtsam.Rot3(R_rep_T @ rot_z(values.atDouble(keys[1])) @ R))
         if H is not None:
-            H[0], H[1] = J
+            Jinv = so3_right_jacobian_inverse(e)
+            H_pose = np.zeros((3, 6))
+            H_pose[:, :3] = Jinv
+            H[0], H[1] = H_pose, (Jinv @ (R.T @ _E_Z)).reshape(3, 1)
         return e
 
     return gtsam.CustomFactor(noise, [pose_key, heading_key], error)
@@ -189,12 +207,21 @@ def deck_tilt_factor(
     """Factor of :func:`deck_tilt_error` on ``(pose_key: Pose3 at k, twist0_key, twist1_key: Vector6 at k, k + 1)``."""
     omega0 = np.asarray(omega0, dtype=float).copy()
     zeta = np.asarray(zeta, dtype=float).copy()
+    # deck_tilt_error's arithmetic, with what does not depend on the values computed once
+    k_tau = omega0**2 * dt
+    k_col = k_tau[:, None]
+    damp = 2.0 * zeta * omega0 * dt
+    _, H0, H1 = deck_tilt_error(gtsam.Pose3(), np.zeros(6), np.zeros(6), omega0, zeta, dt)[1]
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
         keys = this.keys()
-        e, J = deck_tilt_error(values.atPose3(keys[0]), values.atVector(keys[1]), values.atVector(keys[2]), omega0, zeta, dt)
+        w0, w1 = values.atVector(keys[1]), values.atVector(keys[2])
+        u = values.atPose3(keys[0]).rotation().matrix().T @ _E_Z
+        e = w1[:2] - w0[:2] + k_tau * np.array([u[1], -u[0]]) + damp * w0[:2]
         if H is not None:
-            H[0], H[1], H[2] = J
+            H_pose = np.zeros((2, 6))
+            H_pose[:, :3] = k_col * np.array([[u[2], 0.0, -u[0]], [-0.0, u[2], -u[1]]])  # d tau / d theta: rows 1, -0 of [u]x
+            H[0], H[1], H[2] = H_pose, H0, H1
         return e
 
     return gtsam.CustomFactor(noise, [pose_key, twist0_key, twist1_key], error)
