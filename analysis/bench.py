@@ -1,7 +1,10 @@
 """Every performance figure of shipnav in one run, printed as one markdown table.
 
 - world only: a 90 s hover flight of the paper scenario, all sensors, no estimator, no log;
-- closed loop: the whole paper mission (seed 0, no log) per estimator, simulated s / wall s;
+- closed loop: the whole paper mission (seed 0, no log) per estimator, simulated s / wall s, and simulated s per
+  CPU second of the process (less sensitive to other jobs on the machine); the estimators' rows also as a multiple of
+  the `truth` mission's wall time per simulated second in the same run (the estimator's cost over the world's and the
+  controller's);
 - estimator update latency: wall time of each ``process(record)`` call while re-running an
   estimator over a recorded paper mission (median and p95 over the IMU samples, and over the
   records that carry a tag detection);
@@ -57,9 +60,16 @@ def world_only(duration_s: float, repeat: int) -> Row:
 def closed_loop(estimators: list[str]) -> list[Row]:
     scn = load_scenario("paper")
     rows = []
+    wall_s: dict[str, float] = {}
     for name in estimators:
+        create_estimator(name, scn)  # its imports are not the mission's time
+        cpu0 = time.process_time()
         r = run_mission(scn, estimator=name, seed=0)
-        value = f"{r.sim_time_s / r.wall_time_s:.1f}x real time ({r.sim_time_s:.0f} s, {r.outcome})"
+        cpu_s = time.process_time() - cpu0
+        wall_s[name] = r.wall_time_s / r.sim_time_s
+        value = f"{r.sim_time_s / r.wall_time_s:.1f}x real time, {r.sim_time_s / cpu_s:.1f}x per CPU second ({r.sim_time_s:.0f} s, {r.outcome})"
+        if name != "truth" and "truth" in wall_s:
+            value += f"; {r.wall_time_s / r.sim_time_s / wall_s['truth']:.1f}x the `truth` mission's wall time per simulated second"
         rows.append((f"closed-loop mission, `{name}`, no log", value, "run_mission seed 0"))
     return rows
 
