@@ -266,3 +266,31 @@ def test_heave_oscillator_factor_is_an_oscillator_step_on_the_heave_rate() -> No
     A, _ = fits.linearize(values).jacobian()
     np.testing.assert_allclose(A[0, [5, 11, 17]] * sigma, [1 - 2 * zeta * w0 * dt, -2 + (w0 * dt) ** 2 + 2 * zeta * w0 * dt, 1.0])
     assert np.count_nonzero(A) == 3
+
+
+@given(seed=SEEDS)
+@settings(max_examples=20, deadline=None)
+def test_factor_callbacks_reproduce_their_error_functions_exactly(seed: int) -> None:
+    """The factors' callbacks precompute their constant blocks; their error and Jacobians must equal the reference
+    error functions' bit for bit (the fgo estimates do not change with the speed-up)."""
+    rng = np.random.default_rng(seed)
+    pose, b, z = _random_pose(rng), rng.normal(0, 3, 3), rng.normal(0, 10, 3)
+    w0, w1 = rng.normal(0, 0.1, 6), rng.normal(0, 0.1, 6)
+    values = gtsam.Values()
+    values.insert(1, pose)
+    values.insert(2, b)
+    values.insert(3, float(rng.normal(0, 0.3)))
+    values.insert(5, w0)
+    values.insert(6, w1)
+    omega0, zeta, dt = np.array([1.2, 0.7]), np.array([0.3, 0.1]), 0.05
+    R_rep = R_from_euler_zyx(*rng.normal(0, 0.2, 3)) @ pose.rotation().matrix()
+    unit = gtsam.noiseModel.Unit
+    cases = [
+        (gps_bias_factor(1, 2, z, unit.Create(3)), gps_bias_error(pose, b, z)),
+        (heading_attitude_factor(1, 3, R_rep, unit.Create(3)), heading_attitude_error(pose, values.atDouble(3), R_rep)),
+        (deck_tilt_factor(1, 5, 6, omega0, zeta, dt, unit.Create(2)), deck_tilt_error(pose, w0, w1, omega0, zeta, dt)),
+    ]
+    for factor, (e, J) in cases:
+        assert np.array_equal(factor.unwhitenedError(values), e)
+        A, _ = factor.linearize(values).jacobian()
+        assert np.array_equal(A, np.hstack(J))

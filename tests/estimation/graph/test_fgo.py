@@ -260,3 +260,29 @@ def test_the_imu_bias_walks_are_parameters(scenario) -> None:
     sc = apply_override(scenario, "estimator.fgo.accel_bias_walk_std_mps2", 2e-3)
     sc = apply_override(sc, "estimator.fgo.gyro_bias_walk_std_radps", 3e-4)
     np.testing.assert_allclose(GraphNoise.from_scenario(sc).bias_walk_sigmas, [2e-3] * 3 + [3e-4] * 3)
+
+
+def test_smoother_estimate_reads_what_calculate_estimate_returns() -> None:
+    """The per-variable view of the solver's estimate equals the whole-window copy, bit for bit."""
+    from gtsam.symbol_shorthand import B, V, X, Y
+
+    solver = FixedLagSolver(1.0, 1.0, 0.05, 10, 1.0)
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    pose = gtsam.Pose3(gtsam.Rot3.Ypr(0.3, 0.1, -0.2), np.array([1.0, 2.0, 3.0]))
+    for k in range(3):
+        graph.add(gtsam.PriorFactorPose3(X(k), pose, gtsam.noiseModel.Isotropic.Sigma(6, 0.1)))
+        graph.add(gtsam.PriorFactorVector(V(k), np.array([0.1, 0.2, 0.3 * k]), gtsam.noiseModel.Isotropic.Sigma(3, 0.1)))
+        graph.add(gtsam.PriorFactorConstantBias(B(k), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Isotropic.Sigma(6, 0.1)))
+        graph.add(gtsam.PriorFactorDouble(Y(k), 0.01 * k, gtsam.noiseModel.Isotropic.Sigma(1, 0.1)))
+        values.insert(X(k), pose.retract(np.full(6, 0.01 * (k + 1))))
+        values.insert(V(k), np.zeros(3))
+        values.insert(B(k), gtsam.imuBias.ConstantBias(np.full(3, 0.01), np.zeros(3)))
+        values.insert(Y(k), 0.0)
+    view = solver.update(graph, values, {key: 0.0 for key in values.keys()})
+    full = solver.smoother.calculateEstimate()
+    for k in range(3):
+        assert np.array_equal(view.atPose3(X(k)).matrix(), full.atPose3(X(k)).matrix())
+        assert np.array_equal(view.atVector(V(k)), full.atVector(V(k)))
+        assert np.array_equal(view.atConstantBias(B(k)).vector(), full.atConstantBias(B(k)).vector())
+        assert view.atDouble(Y(k)) == full.atDouble(Y(k))
+    assert view.exists(X(2)) and not view.exists(X(3))
