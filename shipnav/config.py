@@ -19,6 +19,7 @@ from typing import Any
 from shipnav.errors import ConfigError
 
 __all__ = [
+    "BaroConfig",
     "CameraConfig",
     "ControlConfig",
     "DatumConfig",
@@ -42,6 +43,7 @@ __all__ = [
     "TouchdownConfig",
     "VehicleConfig",
     "WindConfig",
+    "WindEstimatorConfig",
     "param",
 ]
 
@@ -279,6 +281,22 @@ class GpsConfig(Section):
 
 
 @dataclass(frozen=True, slots=True)
+class BaroConfig(Section):
+    """[baro]: the quadrotor's barometer, static pressure from the ISA atmosphere (shipnav.atmosphere) at the altitude
+    plus a first-order Gauss-Markov drift and white noise, both in metres of altitude (no ground effect near the deck)."""
+
+    enabled: bool = param(True, "the barometer reports at all")
+    rate_hz: float = param(25.0, "sample rate", gt=0.0, limit_le=1000.0)
+    noise_std_m: float = param(0.2, "white noise, as metres of altitude", ge=0.0)
+    drift_std_m: float = param(1.0, "steady-state std of the Gauss-Markov drift, m of altitude", ge=0.0)
+    drift_tau_s: float = param(120.0, "correlation time of the drift", gt=0.0)
+    initial_drift_m: float | None = param(None, "drift at t = 0, m; unset draws it from the stationary distribution")
+    sea_level_pressure_pa: float = param(
+        101325.0, "the day's pressure at sea level (QNH), Pa; the ISA standard is 101325", gt=50000.0, lt=120000.0
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class PadTagConfig(Section):
     """[[tag.pad]]: one AprilTag of the landing pad, on the deck (frame M, z up)."""
 
@@ -361,6 +379,14 @@ class ControlConfig(Section):
         1.0, "stage C clips the relative position error to +- this per axis (approach speed ~ K_p/K_d times it)", gt=0.0
     )
     relative_feedback_frame: str = param("bfi", "stage-C feedback frame (ablation: 'inertial')", choices=("bfi", "inertial"))
+    wind_feedforward: bool = param(
+        True,
+        "feed forward the drag of the estimated airspeed and seed the integrators from the estimated wind "
+        "(off: the drag of the ground speed only, the paper's eq. 17)",
+    )
+    wind_max_std_mps: float = param(
+        1.0, "the wind estimate is used (feed-forward, seeding, lean) while its horizontal std is at most this", gt=0.0
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -464,7 +490,9 @@ class EkfConfig(Section):
         "BFI prediction input: the accelerometer's specific force or the paper's thrust + drag model",
         choices=("accelerometer", "thrust"),
     )
-    relative_vertical_accel_noise_std_mps2: float = param(0.3, "vertical process noise of the BFI filter (deck heave)", gt=0.0)
+    relative_vertical_accel_noise_std_mps2: float = param(
+        0.1, "vertical process noise of the BFI filter (the vehicle's; the deck's heave is the oscillator's, deck_heave_*)", gt=0.0
+    )
     tag_position_std_m: float = param(0.03, "assumed std of a tag's relative position, per axis", gt=0.0)
     tag_attitude_std_deg: float = param(1.0, "assumed std of a tag's relative attitude (acts on the tag's offset from the pad)", ge=0.0)
     attitude_std_deg: float = param(0.5, "assumed std of reported roll/pitch when the IMU record has no attitude_cov", gt=0.0)
@@ -476,7 +504,36 @@ class EkfConfig(Section):
     min_tag_span_s: float = param(
         0.25, "the relative estimate is reported valid once tags have been tracked this long since it was initialised", ge=0.0
     )
-    max_coast_std_m: float = param(0.3, "the relative estimate is reported invalid once its horizontal position std exceeds this", gt=0.0)
+    max_coast_std_m: float = param(
+        0.3, "the relative estimate is reported invalid once its horizontal or vertical position std exceeds this", gt=0.0
+    )
+    deck_heave_period_s: float = param(
+        7.5,
+        "natural period, s, of the damped-oscillator model of the pad's vertical motion (heave plus roll and pitch at the pad) "
+        "in the BFI filter's vertical channel; 0 = no model (the deck's vertical acceleration is white process noise only)",
+        ge=0.0,
+    )
+    deck_heave_damping: float = param(0.1, "damping ratio of that oscillator", gt=0.0)
+    deck_heave_std_m: float = param(
+        0.8, "stationary std of the pad's vertical motion the oscillator expects, m (sea state 4 at a pad 20 m from the centre)", gt=0.0
+    )
+    deck_tilt_periods_s: Vec2 = param(
+        (8.0, 8.0),
+        "natural periods, s, of damped-oscillator models of the deck's tilt about the pad's x (pitch) and y (roll) axes, "
+        "measured by the tags' attitude; 0 = no model (the pad attitude is the last measured one)",
+        ge=0.0,
+        length=2,
+    )
+    deck_tilt_damping: Vec2 = param((0.2, 0.2), "damping ratios of those oscillators (x, y)", gt=0.0, length=2)
+    deck_tilt_std_deg: Vec2 = param((1.0, 3.0), "stationary std of the deck's tilt the oscillators expect (x, y), deg", gt=0.0, length=2)
+    vertical_accel_noise_std_mps2: float = param(
+        0.5, "vertical process noise of the quadrotor inertial filter, (m/s^2)/sqrt(Hz) like accel_noise_std_mps2", gt=0.0
+    )
+    accel_bias_walk_std_mps2: float = param(
+        1e-4,
+        "random walk of the quadrotor filter's accelerometer bias states, m/s^2/sqrt(s) (start: [estimator.sensors] accel_bias_std_mps2)",
+        gt=0.0,
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -500,6 +557,9 @@ class SensorBeliefsConfig(Section):
     ship_gps_velocity_noise_std_mps: float = param(0.1, "ship GPS white velocity noise (when it reports velocity)", ge=0.0)
     tag_position_noise_std_m: float = param(0.03, "std of a tag's relative position (fgo)", ge=0.0)
     tag_attitude_noise_std_deg: float = param(1.0, "std of a tag's relative attitude (fgo)", ge=0.0)
+    baro_noise_std_m: float = param(0.2, "barometer white noise, m of altitude", ge=0.0)
+    baro_drift_std_m: float = param(1.0, "barometer drift steady-state std, m of altitude (its zero is unknown: estimated)", ge=0.0)
+    baro_drift_tau_s: float = param(120.0, "barometer drift correlation time", gt=0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -636,12 +696,34 @@ class FgoConfig(Section):
 
 
 @dataclass(frozen=True, slots=True)
+class WindEstimatorConfig(Section):
+    """[estimator.wind]: the wind observer both estimators run (``shipnav.estimation.wind``, docs/wind.md)."""
+
+    enabled: bool = param(True, "run the wind observer (off: the estimate reports no wind, zeros with a huge variance)")
+    rate_hz: float = param(10.0, "update rate: the accelerometer is averaged over each 1 / rate_hz", gt=0.0, le=1000.0)
+    gust_std_mps: float = param(1.5, "gust scale: std of the wind's wander about its mean, per horizontal axis", gt=0.0)
+    gust_tau_s: float = param(5.0, "gust scale: correlation time; the wind is a random walk of intensity 2 gust_std^2 / gust_tau", gt=0.0)
+    initial_std_mps: float = param(10.0, "prior std of the horizontal wind, per axis", gt=0.0)
+    vertical_std_mps: float = param(0.5, "the vertical wind is held at zero with this std (reported, and a noise of the update)", ge=0.0)
+    specific_force_std_mps2: float = param(
+        0.02, "std of the drag model's error on the averaged horizontal specific force (beside the accelerometer noise)", gt=0.0
+    )
+    accel_bias_walk_std_mps2: float = param(1e-4, "random walk of the horizontal accelerometer bias states, per sqrt(s)", ge=0.0)
+    heading_bias_walk_std_dps: float = param(
+        0.25, "random walk of the heading bias state (ekf only: fgo hands the observer its own heading bias), per sqrt(s)", ge=0.0
+    )
+    gate_probability: float = param(0.9999, "chi-square gate of an update", gt=0.0, lt=1.0)
+    max_consecutive_rejects: int = param(20, "after this many gated-out updates in a row the observer re-initialises", ge=1)
+
+
+@dataclass(frozen=True, slots=True)
 class EstimatorConfig(Section):
     """[estimator]: per-estimator tables."""
 
     ekf: EkfConfig = param(EkfConfig, "the paper's EKF")
     fgo: FgoConfig = param(FgoConfig, "factor graphs")
     sensors: SensorBeliefsConfig = param(SensorBeliefsConfig, "the sensor models both estimators assume")
+    wind: WindEstimatorConfig = param(WindEstimatorConfig, "the wind observer both estimators run")
 
 
 @dataclass(frozen=True, slots=True)
@@ -666,6 +748,7 @@ class Scenario(Section):
     imu: ImuConfig = param(ImuConfig, "IMU")
     gps: GpsConfig = param(GpsConfig, "quadrotor GPS")
     ship_gps: GpsConfig = param(GpsConfig, "ship GPS")
+    baro: BaroConfig = param(BaroConfig, "quadrotor barometer")
     tag: TagConfig = param(TagConfig, "AprilTags and the synthetic detector")
     camera: CameraConfig = param(CameraConfig, "camera")
     initial: InitialConfig = param(InitialConfig, "initial conditions")

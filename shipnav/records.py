@@ -21,7 +21,9 @@ import numpy as np
 from shipnav.frames import Transform
 
 __all__ = [
+    "UNKNOWN_WIND_VAR",
     "AttitudeCommand",
+    "BaroPressure",
     "CameraImage",
     "CameraInfo",
     "EstimatorEvent",
@@ -38,11 +40,14 @@ __all__ = [
     "ShipTruth",
     "TagDetection",
     "TagDetections",
+    "TargetBearing",
+    "TargetPosition",
     "WindTruth",
     "records_equal",
 ]
 
 NS_PER_S = 1_000_000_000
+UNKNOWN_WIND_VAR = 1e6  # NavEstimate.cov_wind's diagonal where the wind is not estimated (m^2/s^2)
 
 
 def _zeros(*shape: int):
@@ -109,6 +114,18 @@ class GpsVelocity:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class BaroPressure:
+    """A barometer's static pressure, Pa, with its variance, Pa^2 (0: unknown), as ``sensor_msgs/FluidPressure``.
+
+    The altitude it stands for is :func:`shipnav.atmosphere.altitude_from_pressure`.
+    """
+
+    stamp_ns: int
+    pressure_pa: float
+    variance_pa2: float = 0.0
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class TagDetection:
     """One AprilTag seen in one frame.
 
@@ -163,6 +180,27 @@ class CameraImage:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class TargetPosition:
+    """The landing target's position relative to the vehicle from another estimator or sensor
+    (PX4's ``landing_target_pose``), not a tag detection: ``p_rel_E_m`` is target minus vehicle
+    along E's axes (ENU, in the heading of the log's own attitude report), ``cov_m2`` its 3x3
+    covariance, NaN on the diagonal where the source gives no variance."""
+
+    stamp_ns: int
+    p_rel_E_m: np.ndarray
+    cov_m2: np.ndarray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TargetBearing:
+    """A beacon sensor's line of sight to the target (PX4's ``irlock_report``): ``u_Q`` the unit
+    vector towards it in the body frame (FLU), without range."""
+
+    stamp_ns: int
+    u_Q: np.ndarray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class QuadTruth:
     """True quadrotor state."""
 
@@ -210,7 +248,9 @@ class NavEstimate:
     relative state in BFI (``p_Qp_M``: the pad's position in Qp, the paper's P_r, and its
     rate ``v_Qp_M``), the heading bias and GPS biases, covariances (position then
     velocity, 6x6), and ``relative_valid``: whether the relative estimate is currently
-    usable (tag seen recently).
+    usable (tag seen recently). ``wind_E_mps``: the estimated wind (air velocity) in E with
+    its covariance ``cov_wind`` (3x3); an estimator that does not estimate it leaves zeros
+    with :data:`UNKNOWN_WIND_VAR` on the diagonal.
     """
 
     stamp_ns: int
@@ -231,6 +271,15 @@ class NavEstimate:
     heading_bias_var_rad2: float = 0.0
     R_Qp_M: np.ndarray = field(default_factory=lambda: np.eye(3))  # pad attitude in BFI
     inertial_valid: bool = True
+    wind_E_mps: np.ndarray = _zeros(3)
+    cov_wind: np.ndarray = field(default_factory=lambda: np.eye(3) * UNKNOWN_WIND_VAR)
+    # the deck's motion for the touchdown, from the estimator's deck model (deck_model False: not estimated, all zero)
+    deck_model: bool = False
+    v_deck_mps: float = 0.0  # the pad's vertical velocity (up; Qp's z is E's)
+    a_deck_mps2: float = 0.0  # its vertical acceleration as the deck model predicts it
+    omega_Qp_M: np.ndarray = _zeros(3)  # the pad's angular velocity resolved in Qp, rad/s
+    alpha_Qp_M: np.ndarray = _zeros(3)  # its angular acceleration as the deck model predicts it, rad/s^2
+    cov_deck: np.ndarray = _zeros(3, 3)  # covariance of [v_deck_mps, omega_Qp_M x, omega_Qp_M y]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -267,9 +316,12 @@ Record = (
     ImuSample
     | GpsFix
     | GpsVelocity
+    | BaroPressure
     | TagDetections
     | CameraInfo
     | CameraImage
+    | TargetPosition
+    | TargetBearing
     | QuadTruth
     | ShipTruth
     | WindTruth

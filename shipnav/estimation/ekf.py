@@ -1,8 +1,11 @@
 """The ``ekf`` estimator: the paper's architecture (docs/paper.md "Architecture: three stages").
 
 - Stages A-B: :class:`~shipnav.estimation.inertial.QuadInertialFilter` (quadrotor from GPS +
-  IMU) and :class:`~shipnav.estimation.inertial.ShipInertialFilter` (ship GPS antenna,
-  constant velocity), in the ENU frame E.
+  IMU + barometer, with the accelerometer bias and the baro's offset as states) and
+  :class:`~shipnav.estimation.inertial.ShipInertialFilter` (ship GPS antenna, constant
+  velocity), in the ENU frame E. A barometer reading is its pressure altitude
+  (:func:`~shipnav.atmosphere.altitude_from_pressure`) minus the datum's; one whose pressure is
+  not a positive number is skipped and counted in an ``input`` event.
 - Stage C: :class:`~shipnav.estimation.bfi.BfiRelativeFilter`, the BFI relative filter of
   paper eq. 24, from the tag detections and the IMU only; initialised from the first
   detection with the velocity ``R_E_Qp^T (v_E_S - v_E_Q)`` of the inertial filters.
@@ -19,7 +22,9 @@ filter was initialised, and the horizontal relative position std is at most
 ``max_coast_std_m`` (a glimpse of the tag leaves the velocity from the inertial filters,
 metres per second off with the heading bias, and a 2 s coast on it drifted 2.4 m); the
 relative state keeps propagating past that but is reported invalid. Before the first detection the relative fields are zero with a huge
-covariance. ``estimate()`` returns None until the first quadrotor GPS fix.
+covariance. ``wind_E_mps``/``cov_wind``: :class:`~shipnav.estimation.wind.WindObserver` on the quadrotor filter's
+velocity, with a heading-bias state of its own (not reported as ``heading_bias_rad``). ``estimate()`` returns None
+until the first quadrotor GPS fix.
 """
 
 from __future__ import annotations
@@ -28,15 +33,18 @@ import math
 
 import numpy as np
 
+from shipnav.atmosphere import altitude_from_pressure
 from shipnav.beliefs import belief_view
 from shipnav.config import Scenario
 from shipnav.estimation.base import register_estimator
 from shipnav.estimation.bfi import BfiRelativeFilter
 from shipnav.estimation.common import GpsModel
 from shipnav.estimation.inertial import QuadInertialFilter, ShipInertialFilter
+from shipnav.estimation.wind import WindObserver
 from shipnav.frames import Datum, geodetic_to_enu
 from shipnav.records import (
     AttitudeCommand,
+    BaroPressure,
     EstimatorEvent,
     GpsFix,
     GpsSource,
@@ -62,13 +70,16 @@ class EkfEstimator:
         scenario = belief_view(scenario)
         self.scenario = scenario
         cfg = scenario.estimator.ekf
-        self.quad = QuadInertialFilter(cfg, GpsModel.quad(scenario.estimator.sensors))
+        self.quad = QuadInertialFilter(cfg, GpsModel.quad(scenario.estimator.sensors), scenario.estimator.sensors)
         self.ship = ShipInertialFilter(cfg, GpsModel.ship(scenario.estimator.sensors))
         self.relative = BfiRelativeFilter.from_scenario(scenario, cfg)
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
+        # the wind from the drag on the quadrotor filter's velocity; it carries its own heading-bias state
+        self.wind = WindObserver(scenario, estimate_heading=True, heading_std_rad=math.radians(cfg.heading_bias_std_deg), source="ekf.wind")
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
+        self._bad_baro = 0
 
     # ---------------------------------------------------------------- input
     def process(self, record: Record) -> None:
@@ -77,6 +88,8 @@ class EkfEstimator:
             self.quad.process_imu(record.stamp_ns, R, record.specific_force_Q_mps2)
             self.relative.process_imu(record.stamp_ns, R, record.gyro_Q_radps, record.specific_force_Q_mps2, record.attitude_cov)
             self._yaw_reported = math.atan2(float(R[1, 0]), float(R[0, 0]))
+            if self.wind.add_imu(record.stamp_ns, record.specific_force_Q_mps2, R) and self.quad.kf.initialised:
+                self.wind.update(record.stamp_ns, self.quad.kf.x[3:6], self.quad.kf.P[3:6, 3:6])
         elif isinstance(record, TagDetections):
             if record.detections:
                 self.relative.process_detections(record.stamp_ns, record.detections, self._velocity_prior)
@@ -87,8 +100,25 @@ class EkfEstimator:
         elif isinstance(record, GpsVelocity):
             target = self.quad if record.source is GpsSource.QUAD else self.ship
             target.process_velocity(record.stamp_ns, record.v_E_mps, record.cov_m2ps2)
+        elif isinstance(record, BaroPressure):
+            self._process_baro(record)
         elif isinstance(record, AttitudeCommand):
             self.relative.process_thrust(record.thrust_N)
+
+    def _process_baro(self, record: BaroPressure) -> None:
+        altitude = altitude_from_pressure(record.pressure_pa)
+        if not math.isfinite(altitude):
+            self._bad_baro += 1
+            self._events.append(
+                EstimatorEvent(
+                    record.stamp_ns,
+                    "ekf",
+                    "input",
+                    f"baro: pressure {record.pressure_pa!r} Pa is not a positive number: skipped ({self._bad_baro} so far)",
+                )
+            )
+            return
+        self.quad.process_baro(record.stamp_ns, altitude - self.datum.alt_m)
 
     def _velocity_prior(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
         """``v_Qp_M = R_E_Qp^T (v_E_S - v_E_Q)`` from the inertial filters, rotated by the reported
@@ -99,8 +129,8 @@ class EkfEstimator:
         yaw = rpy[2] if rpy is not None else self._yaw_reported
         c, s = math.cos(yaw), math.sin(yaw)
         R_Qp_E = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        v = R_Qp_E @ (self.ship.kf.x[3:] - self.quad.kf.x[3:])
-        cov = R_Qp_E @ (self.ship.kf.P[3:, 3:] + self.quad.kf.P[3:, 3:]) @ R_Qp_E.T
+        v = R_Qp_E @ (self.ship.kf.x[3:6] - self.quad.kf.x[3:6])
+        cov = R_Qp_E @ (self.ship.kf.P[3:6, 3:6] + self.quad.kf.P[3:6, 3:6]) @ R_Qp_E.T
         j = np.array([-v[1], v[0], 0.0])
         return v, cov + self._heading_var * np.outer(j, j)
 
@@ -115,14 +145,20 @@ class EkfEstimator:
         else:
             xs, cov_ship = np.zeros(6), np.eye(6) * _UNKNOWN_VAR
         rel = self.relative
+        deck = {}
         if rel.initialised:
             xr, Pr, R_Qp_M = rel.state_at(stamp_ns)
+            d = rel.deck_at(stamp_ns)
+            deck = dict(
+                deck_model=True, v_deck_mps=d.v_z_mps, a_deck_mps2=d.a_z_mps2, omega_Qp_M=d.omega_Qp, alpha_Qp_M=d.alpha_Qp, cov_deck=d.cov
+            )
         else:
             xr, Pr, R_Qp_M = np.zeros(6), np.eye(6) * _UNKNOWN_VAR, np.eye(3)
+        wind, cov_wind = self.wind.wind_at(stamp_ns)
         return NavEstimate(
             stamp_ns=stamp_ns,
             p_E_Q=xq[:3],
-            v_E_Q=xq[3:],
+            v_E_Q=xq[3:6],
             yaw_rad=self._yaw_reported,
             p_E_S=xs[:3],
             v_E_S=xs[3:],
@@ -136,12 +172,15 @@ class EkfEstimator:
             heading_bias_var_rad2=self._heading_var,
             R_Qp_M=R_Qp_M,
             inertial_valid=self.ship.kf.initialised,
+            wind_E_mps=wind,
+            cov_wind=cov_wind,
+            **deck,
         )
 
     def drain_events(self) -> list[EstimatorEvent]:
-        out = self._events + self.quad.kf.events + self.ship.kf.events + self.relative.events
+        out = self._events + self.quad.kf.events + self.ship.kf.events + self.relative.events + self.wind.events
         out.sort(key=lambda e: e.stamp_ns)
-        self._events, self.quad.kf.events, self.ship.kf.events, self.relative.events = [], [], [], []
+        self._events, self.quad.kf.events, self.ship.kf.events, self.relative.events, self.wind.events = [], [], [], [], []
         return out
 
 
