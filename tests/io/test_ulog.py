@@ -229,7 +229,8 @@ def test_ekf_on_the_px4_flight_within_1m_of_ekf2(tmp_path, capsys):
 
     out = tmp_path / "ekf.mcap"
     assert main(["estimate", str(EVENTS), "-e", "ekf", "-o", str(out), "--no-progress", "--topic", "gps=/vehicle_gps_position"]) == 0
-    assert "ekf: 439 estimates from 8621 measurements" in capsys.readouterr().out
+    # 9244 = 8621 IMU and GPS records + 623 barometer readings (vehicle_air_data)
+    assert "ekf: 439 estimates from 9244 measurements" in capsys.readouterr().out
     bad = tmp_path / "bad.mcap"
     assert main(["estimate", str(EVENTS), "-e", "ekf", "-o", str(bad), "--no-progress", "--topic", "imu=/vehicle_gps_position"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -179,7 +179,7 @@ def test_fgo_resets_on_smoother_failure(scenario, monkeypatch) -> None:
 
     monkeypatch.setattr(solver_cls, "update", failing)
     rows = _run_online(est, run)
-    resets = [e for e in est.drain_events() if e.kind == "reset"]
+    resets = [e for e in est.drain_events() if e.kind == "reset" and e.source == "fgo"]  # the smoother's, not the wind observer's
     assert len(resets) == 1 and "injected" in resets[0].detail
     assert rows[-1, 0] > 11.0  # the run went on
     assert _rms(rows[rows[:, 0] > 9.0, 2]) < 0.15
