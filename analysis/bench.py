@@ -67,7 +67,8 @@ def closed_loop(estimators: list[str]) -> list[Row]:
         r = run_mission(scn, estimator=name, seed=0)
         cpu_s = time.process_time() - cpu0
         wall_s[name] = r.wall_time_s / r.sim_time_s
-        value = f"{r.sim_time_s / r.wall_time_s:.1f}x real time, {r.sim_time_s / cpu_s:.1f}x per CPU second ({r.sim_time_s:.0f} s, {r.outcome})"
+        value = f"{r.sim_time_s / r.wall_time_s:.1f}x real time, {r.sim_time_s / cpu_s:.1f}x per CPU second "
+        value += f"({r.sim_time_s:.0f} s, {r.outcome})"
         if name != "truth" and "truth" in wall_s:
             value += f"; {r.wall_time_s / r.sim_time_s / wall_s['truth']:.1f}x the `truth` mission's wall time per simulated second"
         rows.append((f"closed-loop mission, `{name}`, no log", value, "run_mission seed 0"))

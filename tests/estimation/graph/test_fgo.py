@@ -278,7 +278,7 @@ def test_smoother_estimate_reads_what_calculate_estimate_returns() -> None:
         values.insert(V(k), np.zeros(3))
         values.insert(B(k), gtsam.imuBias.ConstantBias(np.full(3, 0.01), np.zeros(3)))
         values.insert(Y(k), 0.0)
-    view = solver.update(graph, values, {key: 0.0 for key in values.keys()})
+    view = solver.update(graph, values, {key: 0.0 for key in values.keys()})  # noqa: SIM118 (gtsam.Values)
     full = solver.smoother.calculateEstimate()
     for k in range(3):
         assert np.array_equal(view.atPose3(X(k)).matrix(), full.atPose3(X(k)).matrix())
