@@ -89,7 +89,7 @@ class EkfEstimator:
             self.relative.process_imu(record.stamp_ns, R, record.gyro_Q_radps, record.specific_force_Q_mps2, record.attitude_cov)
             self._yaw_reported = math.atan2(float(R[1, 0]), float(R[0, 0]))
             if self.wind.add_imu(record.stamp_ns, record.specific_force_Q_mps2, R) and self.quad.kf.initialised:
-                self.wind.update(record.stamp_ns, self.quad.kf.x[3:6], self.quad.kf.P[3:6, 3:6])
+                self.wind.update(record.stamp_ns, self.quad.kf.velocity, self.quad.kf.velocity_cov)
         elif isinstance(record, TagDetections):
             if record.detections:
                 self.relative.process_detections(record.stamp_ns, record.detections, self._velocity_prior)
@@ -129,8 +129,8 @@ class EkfEstimator:
         yaw = rpy[2] if rpy is not None else self._yaw_reported
         c, s = math.cos(yaw), math.sin(yaw)
         R_Qp_E = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        v = R_Qp_E @ (self.ship.kf.x[3:6] - self.quad.kf.x[3:6])
-        cov = R_Qp_E @ (self.ship.kf.P[3:6, 3:6] + self.quad.kf.P[3:6, 3:6]) @ R_Qp_E.T
+        v = R_Qp_E @ (self.ship.kf.velocity - self.quad.kf.velocity)
+        cov = R_Qp_E @ (self.ship.kf.velocity_cov + self.quad.kf.velocity_cov) @ R_Qp_E.T
         j = np.array([-v[1], v[0], 0.0])
         return v, cov + self._heading_var * np.outer(j, j)
 

@@ -165,6 +165,16 @@ class KinematicFilter:
         return True
 
     @property
+    def velocity(self) -> np.ndarray:
+        """``v_E`` of the state (its layout beyond ``[p_E, v_E]`` is the subclass's)."""
+        return self.x[3:6]
+
+    @property
+    def velocity_cov(self) -> np.ndarray:
+        """The covariance block of :attr:`velocity`."""
+        return self.P[3:6, 3:6]
+
+    @property
     def locked_out(self) -> bool:
         """Too many rejections in a row: the next fix should re-initialise the filter."""
         return self._rejects >= self._max_rejects
@@ -401,7 +411,7 @@ def _late_to_now(kf: KinematicFilter, stamp_ns: int, p_E: np.ndarray, R: np.ndar
     dt = (kf.stamp_ns - stamp_ns) * _NS
     if dt <= 0.0:
         return np.asarray(p_E, dtype=float), R
-    return np.asarray(p_E, dtype=float) + kf.x[3:6] * dt, R + (dt * dt) * kf.P[3:6, 3:6]
+    return np.asarray(p_E, dtype=float) + kf.velocity * dt, R + (dt * dt) * kf.velocity_cov
 
 
 # ---------------------------------------------------------------- compiled kernels
