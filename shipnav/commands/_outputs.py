@@ -3,20 +3,21 @@
 :func:`check_file` and :func:`check_folder` raise :class:`~shipnav.errors.UsageError` (one line,
 exit 2) for an output that cannot be written: a missing or read-only parent folder, a folder
 where a file is wanted or a file where a folder is wanted, an existing file without ``--force``.
-:func:`owned` holds an exclusive lock on each output name for the length of a run, so two runs
-onto one name never mix their files: the second is refused while the first runs.
+:func:`~shipnav.evaluation.atomic.owned` (imported here for the commands) holds an exclusive
+lock on each output name for the length of a run, so two runs onto one name never mix their
+files: the second is refused while the first runs.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 
 from shipnav.errors import UsageError
+from shipnav.evaluation.atomic import owned
 
-__all__ = ["check_distinct", "check_file", "check_folder", "owned"]
+__all__ = ["check_distinct", "check_file", "check_folder", "owned"]  # owned: shipnav.evaluation.atomic
 
 
 def _check_parent(path: Path) -> None:
@@ -71,52 +72,3 @@ def check_distinct(**paths: Path | None) -> None:
         if key in seen:
             raise UsageError(f"{path}: given as both {seen[key]} and {option}; they must be different files")
         seen[key] = option
-
-
-def _lock_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}.lock")
-
-
-@contextlib.contextmanager
-def owned(paths: Iterable[Path]) -> Iterator[None]:
-    """Hold an exclusive lock on each output name while the block runs; refuse if another run holds one.
-
-    The lock is ``flock`` on ``.<name>.lock`` next to the output: the kernel drops it when
-    the process ends however it ends, so a killed run never blocks its rerun; the file is
-    removed when the block exits. A name whose folder does not exist yet (``compare --out a/b``
-    creates it) is not locked, and what is wrong with the name is left to the command's own checks.
-    """
-    import fcntl
-
-    held: list[tuple[Path, int]] = []
-    try:
-        for path in sorted({Path(os.path.abspath(p)) for p in paths}):
-            if not path.parent.is_dir():  # a folder the command will create: no other run writes there yet
-                continue
-            lock = _lock_path(path)
-            while True:
-                fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    other = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-                    os.close(fd)
-                    raise UsageError(
-                        f"{path}: another run (pid {other}) is writing it; wait for it to finish or choose another name"
-                    ) from None
-                try:  # the holder before us may have removed the file after we opened it: lock the one on disk
-                    same = os.fstat(fd).st_ino == os.stat(lock).st_ino
-                except FileNotFoundError:
-                    same = False
-                if same:
-                    break
-                os.close(fd)
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-            held.append((lock, fd))
-        yield
-    finally:
-        for lock, fd in reversed(held):
-            with contextlib.suppress(OSError):
-                os.unlink(lock)
-            os.close(fd)

@@ -194,7 +194,7 @@ def test_sweep_outputs_are_written_whole(tmp_path: Path, monkeypatch: pytest.Mon
     with pytest.raises(OSError, match="disk full"):
         report.write_summary(report.summarize(plan_sweep(spec), read_results(tmp_path / "results.jsonl")), tmp_path)
     assert {n: (tmp_path / n).read_bytes() for n in names} == before
-    assert sorted(p.name for p in tmp_path.iterdir() if p.name not in names) == [".sweep.lock", "results.jsonl"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name not in names) == ["results.jsonl"]
 
 
 # ---------------------------------------------------------------- compare

@@ -387,3 +387,15 @@ def test_cli_sweep_prints_the_table(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert code == 0
     assert out.startswith("2 runs in ") and "(0 already done, 0 errors) of 2 planned" in out
     assert "| ekf | paper | 2 | 0 | 0 | 0 | 0.0% [0.0, 65.8] | timeout 2 |" in out
+
+
+def test_a_sweep_onto_a_folder_another_run_holds_is_refused_untouched(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The sweep takes the commands' output lock on its --out folder (one lock for every writer)."""
+    from shipnav.evaluation.atomic import owned
+
+    out = tmp_path / "out"
+    with owned([out]):
+        code = main(["sweep", "--scenario", "paper", "--seeds", "0:1", "--workers", "0", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"another run (pid {os.getpid()}) is writing it" in err and err.count("\n") == 1
+    assert not (out / "results.jsonl").exists()

@@ -13,7 +13,6 @@ than mixing two scenarios under one name.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import itertools
 import json
 import os
@@ -24,10 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from shipnav.errors import ShipnavError, UsageError
-from shipnav.evaluation.atomic import write_text_atomic
+from shipnav.evaluation.atomic import owned, write_text_atomic
 from shipnav.evaluation.sweep.plan import RunTask, SweepSpec, json_value, plan_sweep, spec_json
 from shipnav.evaluation.sweep.report import summarize, write_summary
-from shipnav.evaluation.sweep.results import LOCK_FILE, RESULTS_FILE, SPEC_FILE, dumps_record, read_results
+from shipnav.evaluation.sweep.results import RESULTS_FILE, SPEC_FILE, dumps_record, read_results
 from shipnav.evaluation.workers import run_pool
 from shipnav.io.scenario import dump_scenario
 
@@ -146,16 +145,6 @@ class SweepResult:
     files: tuple[Path, ...]
 
 
-@contextlib.contextmanager
-def _locked(out_dir: Path) -> Iterator[None]:
-    with (out_dir / LOCK_FILE).open("w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise UsageError(f"{out_dir}: another sweep is writing to this directory") from None
-        yield
-
-
 # The parts of a sweep's spec that a resume must share with the sweep already in the directory
 # (the seeds may differ: more seeds of the same plan continue it); option names for the message.
 _PLAN_KEYS = {"scenarios": "--scenario", "estimators": "--estimators", "grid": "--grid", "overrides": "--set", "keep_logs": "--keep-logs"}
@@ -219,7 +208,7 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     results_path = out / RESULTS_FILE
     wall0 = time.perf_counter()
-    with _locked(out):
+    with owned([out]):  # a second sweep onto this folder is refused while this one runs
         existing: dict[str, dict[str, Any]] = {}
         if results_path.exists() and results_path.stat().st_size > 0:
             if force:

@@ -15,14 +15,13 @@ from typing import Any
 
 from shipnav.errors import LogError
 
-__all__ = ["LOCK_FILE", "RESULTS_FILE", "SPEC_FILE", "SUCCESS_PNG", "SUMMARY_JSON", "SUMMARY_MD", "dumps_record", "read_results"]
+__all__ = ["RESULTS_FILE", "SPEC_FILE", "SUCCESS_PNG", "SUMMARY_JSON", "SUMMARY_MD", "dumps_record", "read_results"]
 
 RESULTS_FILE = "results.jsonl"
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 SUCCESS_PNG = "success_rate.png"
 SPEC_FILE = "sweep.json"
-LOCK_FILE = ".sweep.lock"
 
 
 def read_results(path: str | os.PathLike[str], *, repair: bool = False) -> list[dict[str, Any]]:
