@@ -64,8 +64,14 @@ def _wait_gone(pids: set[int], timeout_s: float) -> set[int]:
     return left
 
 
+def _default_sigint() -> None:
+    # A shell without job control starts background jobs with SIGINT ignored, and Python keeps an
+    # ignored SIGINT ignored: the command line under test would then never see the Ctrl-C sent to it.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args: list[str]) -> subprocess.Popen:
-    return subprocess.Popen([*CLI, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return subprocess.Popen([*CLI, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=_default_sigint)
 
 
 def _wait_for_workers(proc: subprocess.Popen, n: int, until=lambda: True, timeout_s: float = 90.0) -> set[int]:
