@@ -273,6 +273,9 @@ class NavEstimate:
     inertial_valid: bool = True
     wind_E_mps: np.ndarray = _zeros(3)
     cov_wind: np.ndarray = field(default_factory=lambda: np.eye(3) * UNKNOWN_WIND_VAR)
+    # the wind's covariance given the heading yaw_rad (its error not counted): what a controller that rotates the wind
+    # by yaw_rad is off by; None: cov_wind (an estimator whose wind does not share its heading's error)
+    cov_wind_given_heading: np.ndarray | None = None
     # the deck's motion for the touchdown, from the estimator's deck model (deck_model False: not estimated, all zero)
     deck_model: bool = False
     v_deck_mps: float = 0.0  # the pad's vertical velocity (up; Qp's z is E's)

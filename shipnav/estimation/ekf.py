@@ -22,9 +22,10 @@ filter was initialised, and the horizontal relative position std is at most
 ``max_coast_std_m`` (a glimpse of the tag leaves the velocity from the inertial filters,
 metres per second off with the heading bias, and a 2 s coast on it drifted 2.4 m); the
 relative state keeps propagating past that but is reported invalid. Before the first detection the relative fields are zero with a huge
-covariance. ``wind_E_mps``/``cov_wind``: :class:`~shipnav.estimation.wind.WindObserver` on the quadrotor filter's
-velocity, with a heading-bias state of its own (not reported as ``heading_bias_rad``). ``estimate()`` returns None
-until the first quadrotor GPS fix.
+covariance. ``wind_E_mps``: :class:`~shipnav.estimation.wind.WindObserver` on the quadrotor filter's
+velocity, in the frame of the reported heading (the wind the drag says, rotated by the heading bias); ``cov_wind``
+adds the heading bias's assumed spread (the airspeed rotated by it), ``cov_wind_given_heading`` does not (what the
+controllers, rotating by the same ``yaw_rad``, are off by). ``estimate()`` returns None until the first quadrotor GPS fix.
 """
 
 from __future__ import annotations
@@ -75,8 +76,8 @@ class EkfEstimator:
         self.relative = BfiRelativeFilter.from_scenario(scenario, cfg)
         self.datum = Datum(scenario.datum.lat_deg, scenario.datum.lon_deg, scenario.datum.alt_m)
         self._heading_var = math.radians(cfg.heading_bias_std_deg) ** 2
-        # the wind from the drag on the quadrotor filter's velocity; it carries its own heading-bias state
-        self.wind = WindObserver(scenario, estimate_heading=True, heading_std_rad=math.radians(cfg.heading_bias_std_deg), source="ekf.wind")
+        # the wind from the drag on the quadrotor filter's velocity, in the reported (magnetometer) heading's frame
+        self.wind = WindObserver(scenario, estimate_heading=False, source="ekf.wind")
         self._yaw_reported = 0.0
         self._events: list[EstimatorEvent] = []
         self._bad_baro = 0
@@ -154,7 +155,8 @@ class EkfEstimator:
             )
         else:
             xr, Pr, R_Qp_M = np.zeros(6), np.eye(6) * _UNKNOWN_VAR, np.eye(3)
-        wind, cov_wind = self.wind.wind_at(stamp_ns)
+        wind, cov_wind_given_heading = self.wind.wind_at(stamp_ns)
+        cov_wind = self.wind.cov_with_heading(stamp_ns, xq[3:6], self._heading_var)
         return NavEstimate(
             stamp_ns=stamp_ns,
             p_E_Q=xq[:3],
@@ -174,6 +176,7 @@ class EkfEstimator:
             inertial_valid=self.ship.kf.initialised,
             wind_E_mps=wind,
             cov_wind=cov_wind,
+            cov_wind_given_heading=cov_wind_given_heading,
             **deck,
         )
 

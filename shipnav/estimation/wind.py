@@ -185,6 +185,21 @@ class WindObserver:
         cov[2, 2] = self._wz_var
         return np.array([self.x[0], self.x[1], 0.0]), cov
 
+    def cov_with_heading(self, stamp_ns: int, v_E_Q: np.ndarray, heading_var_rad2: float) -> np.ndarray:
+        """The wind's covariance in E (3, 3) at ``stamp_ns`` when the heading the observer assumed (the reported one,
+        less the host's heading bias) is itself uncertain by ``heading_var_rad2``: the heading error rotates the
+        airspeed ``v_a = v_E_Q - W``, so it adds ``sigma_psi^2 (e_z x v_a)(e_z x v_a)^T``. :meth:`wind_at`'s covariance
+        is the one given that heading (what a controller that rotates by the same heading is off by). A rotation by
+        ``b`` also shortens the airspeed by ``(1 - cos b) |v_a|``, about ``b^2 |v_a| / 2``: for ``b ~ N(0, s^2)`` its
+        mean square ``3 s^4 / 4`` along ``v_a`` is added too (at 20-30 deg the second order is not negligible)."""
+        wind, cov = self.wind_at(stamp_ns)
+        if not self.initialised:
+            return cov
+        va = np.asarray(v_E_Q, dtype=float) - wind
+        va[2] = 0.0
+        j = np.cross(_EZ, va)
+        return cov + heading_var_rad2 * np.outer(j, j) + 0.75 * heading_var_rad2**2 * np.outer(va, va)
+
     @property
     def heading_bias_rad(self) -> float | None:
         """The observer's own heading-bias estimate (``estimate_heading`` only)."""

@@ -149,3 +149,24 @@ def test_disabled_observer_reports_nothing():
     obs = WindObserver(_scenario(enabled=False), estimate_heading=False)
     _fly(obs, np.random.default_rng(0), np.array([5.0, 0.0, 0.0]), duration_s=2.0)
     assert obs.wind_at(0)[1][0, 0] == UNKNOWN_WIND_VAR
+
+
+def test_in_the_reported_heading_frame_the_airspeed_is_right_and_the_heading_spread_covers_the_wind_in_E():
+    """The ekf's configuration: the observer takes the reported heading as true (a 20 deg bias it does not see). Its
+    wind is the airspeed rotated by the bias, so the airspeed rotated back by the reported heading is right (what the
+    controllers use, within the covariance given the heading), while the wind in E is off by about ``b |v_a|``;
+    :meth:`WindObserver.cov_with_heading` with the assumed 30 deg spread covers that error, the given-heading one does not."""
+    wind = np.array([6.0, -8.0, 0.0])
+    bias = math.radians(20.0)
+    obs = WindObserver(_scenario(gust_std_mps=0.1), estimate_heading=False)
+    end = round(30.0 * NS)
+    w = _fly(obs, np.random.default_rng(4), wind, duration_s=30.0, hover=True, heading_bias_rad=bias)
+    _, cov_given = obs.wind_at(end)
+    cov_E = obs.cov_with_heading(end, np.zeros(3), math.radians(30.0) ** 2)
+    err = w[:2] - wind[:2]
+    assert np.linalg.norm(err) > 3.0  # about 20 deg of a 10 m/s airspeed
+    assert float(err @ np.linalg.solve(cov_given[:2, :2], err)) > 100.0  # overconfident about the wind in E
+    assert float(err @ np.linalg.solve(cov_E[:2, :2], err)) < stats.chi2.ppf(0.99, 2)  # honest
+    # the airspeed rotated back by the reported heading (as the controllers do) is the true one
+    va_rep = rot_z(bias).T @ (np.zeros(3) - w)
+    assert np.linalg.norm(va_rep[:2] - (-wind[:2])) < 3.0 * math.sqrt(max(cov_given[0, 0], cov_given[1, 1])) + 0.1
