@@ -453,7 +453,7 @@ class MissionConfig(Section):
         0.7, "wave off a committed descent above 0.3 m when the closing speed on the deck exceeds this", gt=0.0
     )
     touchdown_flare_height_m: float = param(
-        0.5,
+        0.25,
         "below this height above the deck the committed descent's tilt is held inside touchdown_max_tilt_deg of the deck normal",
         ge=0.0,
     )
@@ -465,6 +465,14 @@ class MissionConfig(Section):
         le=90.0,
     )
     waveoff_climb_m: float = param(0.5, "a wave-off climbs this far above final_descent_height_m, then descends to wait again", ge=0.0)
+    yaw_to_wind_min_lean_deg: float = param(
+        90.0,
+        "outside the rendezvous, while the predicted wind lean exceeds this, yaw so that it lies along the body's y axis "
+        "(the camera's wide axis); 90 disables",
+        gt=0.0,
+        le=90.0,
+    )
+    yaw_to_wind_rate_dps: float = param(10.0, "the largest yaw rate of that turn (deg/s)", gt=0.0)
 
 
 @dataclass(frozen=True, slots=True)

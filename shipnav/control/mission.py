@@ -74,7 +74,8 @@ CONTACT_MAX_S = 1.5  # the deck is predicted at most this far ahead (the time to
 CLOSING_SIGMAS = 1.0  # the closing speed predicted at the commit: the descent rate plus this many stds of the relative climb rate
 LOW_BACKOFF_CLIMB_MPS = 2.0  # backing off below twice the wait height: climb this fast in E, whatever the coasting height says
 LOW_BACKOFF_GAIN = 3.0  # 1/s, the gain of that climb-rate loop on the vehicle's own vertical velocity
-LOW_CONE_FRACTION = 0.6  # uncommitted below this fraction of the wait height (the deck came up): the thrust squares up to the deck too
+YAW_GAIN = 0.5  # 1/s, the yaw-to-wind turn's rate per radian of the lean's angle from the body's y axis
+LOW_CONE_FRACTION = 0.6  # below this fraction of the wait height, uncommitted in any phase but A: the thrust squares up to the deck too
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,6 +132,8 @@ class Mission:
         self.waveoffs = 0
         self.wind_on = False  # the controllers' feed-forward uses the estimated wind (wind_E)
         self.wind_used_E = np.zeros(2)  # the wind in the last feed-forward
+        self.psi_ns: int | None = None  # the yaw of the last tick (to carry the BFI states through a turn)
+        self.psi_last = 0.0
         self.note = ""  # set by the control step when it decides something within the phase
         cam = scenario.camera
         self.tan_half_vfov = (cam.height_px / cam.width_px) * math.tan(math.radians(cam.hfov_deg) / 2)
@@ -162,7 +165,10 @@ class Mission:
             self.low_hold_until_ns = None
             if old in stage_c and self.lost_ns is not None:  # the coast gave out: hold low on the pad's last fix first
                 self.low_hold_until_ns = self.lost_ns + int(self.cfg_mission.tag_loss_hold_s * NS)
-                self.height_d_m = min(self.lost_height_m + self.cfg_mission.hold_climb_m, self.cfg_mission.acquisition_altitude_m)
+                low_floor = 2.0 * self.cfg_mission.final_descent_height_m  # not lower than the heaving deck's reach
+                self.height_d_m = min(
+                    max(self.lost_height_m, low_floor) + self.cfg_mission.hold_climb_m, self.cfg_mission.acquisition_altitude_m
+                )
         if phase != old:
             self.lost_ns = None
         self.phase = phase
@@ -196,9 +202,11 @@ class Mission:
     # -- wind ---------------------------------------------------------------------------
     def wind_E(self, est: NavEstimate) -> np.ndarray:
         """The estimated horizontal wind in E the controllers use: the estimate's while ``[control] wind_feedforward``
-        and its horizontal std is at most ``wind_max_std_mps``, else zero (the drag of the ground speed alone)."""
+        and its horizontal std is at most ``wind_max_std_mps``, else zero (the drag of the ground speed alone). The std
+        is the one given the estimator's heading (``cov_wind_given_heading`` where reported): the controllers rotate the
+        wind into BFI by the same ``yaw_rad``, so its heading error cancels there."""
         c = self.cfg_control
-        P = np.asarray(est.cov_wind, dtype=float)
+        P = np.asarray(est.cov_wind if est.cov_wind_given_heading is None else est.cov_wind_given_heading, dtype=float)
         if not c.wind_feedforward or max(float(P[0, 0]), float(P[1, 1])) > c.wind_max_std_mps**2:
             return np.zeros(2)
         return np.asarray(est.wind_E_mps, dtype=float)[:2]
@@ -275,6 +283,28 @@ class Mission:
         lean = saturate_norm(self.hold_slow_Qp / GRAVITY_MPS2, math.tan(self.max_tilt))
         return -max(height, 0.0) * taper * lean
 
+    def _aim_Qp(self, height: float) -> np.ndarray:
+        """Where stage C holds the pad in Qp: where the camera looks (:meth:`camera_target_Qp`; committed, over the
+        pad), plus, in the descent below twice the wait height, the flare's drift (:meth:`flare_drift_Qp`)."""
+        aim = np.zeros(2) if self.committed else self.camera_target_Qp(height)
+        if self.phase == Phase.DESCEND and height <= 2.0 * self.cfg_mission.final_descent_height_m:
+            aim = aim + self.flare_drift_Qp(height)
+        return aim
+
+    def flare_drift_Qp(self, height: float) -> np.ndarray:
+        """Where the pad should be in Qp so that the flare's drift ends over it: in the flare the thrust is held within
+        ``touchdown_max_tilt_deg`` of the deck normal, so a lean beyond that cone (the wind-holding acceleration over
+        ``FAST_LEAN_S``) gives way and the vehicle accelerates downwind by ``g (tan lean - tan cone)`` until contact:
+        ``d = a t^2 / 2`` over the flare still ahead (from ``min(h, touchdown_flare_height_m)``); the pad is held that
+        far downwind. Zero when the lean is inside the cone (calm air)."""
+        hold = self.hold_fast_Qp
+        norm = float(np.hypot(*hold))
+        a_drift = norm - GRAVITY_MPS2 * math.tan(math.radians(self.cfg_mission.touchdown_max_tilt_deg))
+        if a_drift <= 0.0:
+            return np.zeros(2)
+        t_f = self._time_to_contact(min(height, self.cfg_mission.touchdown_flare_height_m))
+        return -(hold / norm) * 0.5 * a_drift * t_f * t_f
+
     def _time_to_contact(self, height: float) -> float:
         """Seconds to contact at the committed descent rate, capped at ``CONTACT_MAX_S``."""
         return min(max(height - self.scn.touchdown.leg_height_m, 0.0) / self.cfg_mission.final_descent_rate_mps, CONTACT_MAX_S)
@@ -338,10 +368,11 @@ class Mission:
         horizontal_error = float(np.hypot(*est.p_Qp_M[:2])) if est.relative_valid else math.inf
         if est.relative_valid:
             self._remember_pad(est)
+        self._follow_yaw(est)
         self._update_deck(est)
         height, climb = self._height(est)
         if est.relative_valid and not self.committed:  # the error that gates the descent: from where the camera looks
-            horizontal_error = float(np.hypot(*(est.p_Qp_M[:2] - self.camera_target_Qp(height))))
+            horizontal_error = float(np.hypot(*(est.p_Qp_M[:2] - self._aim_Qp(height))))
 
         # transitions
         new: tuple[Phase, str] | None = None
@@ -365,6 +396,8 @@ class Mission:
                 new = (self.phase, f"tag lost at {height:.2f} m: holding on the coasting estimate")
             elif lost and (self.lost_ns is None or t_ns - self.lost_ns > int(m.tag_loss_hold_s * NS) or not self._coast_usable(est)):
                 held = "" if self.lost_ns is None else f" (held {(t_ns - self.lost_ns) / NS:.1f} s)"
+                if self.lost_ns is None and m.tag_loss_hold_s > 0.0:  # no coast to hold on: hold low on the pad's last fix
+                    self.lost_ns, self.lost_height_m = t_ns, height
                 new = (Phase.ACQUIRE, "tag lost" + held)
             elif lost:
                 pass  # holding: no descent decisions on a coasting estimate
@@ -524,8 +557,7 @@ class Mission:
         else:  # stage C: relative control in BFI (paper eqs. 25-26)
             u_f = self._feedforward(est, est.v_E_S[:2], psi)
             target_Qp = np.zeros(3)
-            if not self.committed:  # committed: over the pad itself
-                target_Qp[:2] = self.camera_target_Qp(height)
+            target_Qp[:2] = self._aim_Qp(height)
             p_err = est.p_Qp_M - target_Qp
             if self.cfg_control.relative_feedback_frame == "bfi":
                 u = self.relative.update(p_err, est.v_Qp_M, u_f, dt)
@@ -571,9 +603,37 @@ class Mission:
             low_backoff = True  # the tag lost near the deck: holding on the coast is not safe, climb
         if low_backoff:
             a_z = LOW_BACKOFF_GAIN * (LOW_BACKOFF_CLIMB_MPS - float(est.v_E_Q[2]))
-        low = self.phase == Phase.DESCEND and height < LOW_CONE_FRACTION * m.final_descent_height_m
+        # uncommitted this low, in any phase near the deck (the deck came up to it, or a loss reverted to B down here)
+        low = self.phase != Phase.RENDEZVOUS and height < LOW_CONE_FRACTION * m.final_descent_height_m
         if (self.committed and height <= m.touchdown_flare_height_m) or low:  # the feet meet a tilting deck: square up to it
             deck_tan, _ = self._deck_ahead(est, self._time_to_contact(height))
             u = self._deck_cone(u, a_z, deck_tan)
         roll, pitch, thrust = invert_command(u, a_z, self.mass, self.max_tilt)
-        return AttitudeCommand(t_ns, roll, pitch, 0.0, thrust)
+        return AttitudeCommand(t_ns, roll, pitch, self._yaw_rate(), thrust)
+
+    # -- heading -------------------------------------------------------------------------
+    def _follow_yaw(self, est: NavEstimate) -> None:
+        """Carry the states held in Qp (the stage-C integrator, the lean predictors) through the yaw change since the
+        last tick, so that they stay fixed in E: a vector fixed in E turns by ``-dpsi`` in Qp."""
+        if self.psi_ns is not None:
+            dpsi = math.remainder(est.yaw_rad - self.psi_last, math.tau)
+            if dpsi != 0.0:
+                R = Rbar(dpsi)
+                self.hold_slow_Qp = R @ self.hold_slow_Qp
+                self.hold_fast_Qp = R @ self.hold_fast_Qp
+                self.relative.pid.seed(R @ self.relative.pid.integral)
+        self.psi_ns, self.psi_last = est.stamp_ns, est.yaw_rad
+
+    def _yaw_rate(self) -> float:
+        """The yaw rate that turns the predicted lean onto the body's y axis, the camera's wide (60 deg) axis, outside
+        the rendezvous and the committed descent while that lean exceeds ``yaw_to_wind_min_lean_deg``; else 0."""
+        m = self.cfg_mission
+        if m.yaw_to_wind_min_lean_deg >= 90.0 or self.phase == Phase.RENDEZVOUS or self.committed:
+            return 0.0
+        hold = self.hold_slow_Qp
+        if math.degrees(math.atan(float(np.hypot(*hold)) / GRAVITY_MPS2)) <= m.yaw_to_wind_min_lean_deg:
+            return 0.0
+        beta = math.atan2(float(hold[1]), float(hold[0]))  # the lean's direction in Qp; wanted: +-90 deg
+        error = math.remainder(beta - math.pi / 2.0, math.pi)  # turning by +dpsi turns it by -dpsi
+        limit = math.radians(m.yaw_to_wind_rate_dps)
+        return max(-limit, min(limit, YAW_GAIN * error))

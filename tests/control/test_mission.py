@@ -252,7 +252,7 @@ def test_touchdown_window_waits_for_the_deck_to_tilt_towards_the_lean():
     lean = math.tan(math.radians(m.cfg_mission.touchdown_window_tilt_deg + 3.0))
     m.hold_fast_Qp = np.array([lean * GRAVITY_MPS2, 0.0])  # a gust-scale lean; the slow one (where the camera looks) stays 0
     m.hold_ns = NS
-    level = _nav_deck(1.0, h, -0.2)
+    level = _nav_deck(1.0, h, -0.2, rel_xy=tuple(m.flare_drift_Qp(h)))  # the pad where the flare's drift ends
     m.update(NS, level)
     assert not m.committed  # the wind's lean is too far from a level deck
     tilt = math.radians(6.0)  # the deck rolls towards the lean: normal tilted the same way
@@ -344,3 +344,66 @@ def test_a_committed_descent_is_waved_off_when_the_deck_is_predicted_too_fast_at
     assert m.committed
     status = m.update(NS + NS // 20, _nav_model(1.05, h, -0.2, -3.0))  # the deck drops away fast: contact beyond the limit
     assert not m.committed and "wave-off" in status.phase_change.detail
+
+
+def test_the_pad_is_aimed_downwind_by_the_flares_drift_when_the_lean_exceeds_the_cone():
+    """In the flare the thrust gives up the lean beyond touchdown_max_tilt_deg: the vehicle drifts downwind by
+    ``g (tan lean - tan cone) t^2 / 2`` over the flare, so the pad is held that far downwind of it; in calm air none."""
+    m = _descending(0.5)
+    cfg = m.cfg_mission
+    m.hold_fast_Qp = np.array([math.tan(math.radians(5.0)) * GRAVITY_MPS2, 0.0])  # inside the cone
+    assert np.all(m.flare_drift_Qp(0.5) == 0.0)
+    lean = math.radians(20.0)
+    m.hold_fast_Qp = np.array([0.0, math.tan(lean) * GRAVITY_MPS2])  # holding against a wind from +y
+    t_f = (min(0.5, cfg.touchdown_flare_height_m) - Scenario().touchdown.leg_height_m) / cfg.final_descent_rate_mps
+    expected = 0.5 * GRAVITY_MPS2 * (math.tan(lean) - math.tan(math.radians(cfg.touchdown_max_tilt_deg))) * t_f**2
+    d = m.flare_drift_Qp(0.5)
+    assert d[0] == pytest.approx(0.0, abs=1e-12)
+    assert d[1] == pytest.approx(-expected, rel=1e-9)  # the pad downwind (-y) of the vehicle
+    m.update(NS, _nav_deck(1.0, 0.5, -0.2, rel_xy=(0.0, 0.0)))
+    assert not m.committed  # over the pad itself is off-centre by the drift: no commit
+    m.hold_fast_Qp = np.array([0.0, math.tan(lean) * GRAVITY_MPS2])
+
+
+def test_yaw_to_wind_turns_the_lean_onto_the_wide_axis_and_carries_the_bfi_states():
+    scn = Scenario()
+    scn = dataclasses.replace(scn, mission=dataclasses.replace(scn.mission, yaw_to_wind_min_lean_deg=10.0))
+    m = Mission(scn)
+    m.phase, m.started = Phase.TRACK, True
+    g = GRAVITY_MPS2
+    m.hold_slow_Qp = np.array([math.tan(math.radians(15.0)) * g, 0.0])  # lean along body x: turn by -+90 deg
+    rate = m._yaw_rate()
+    assert abs(rate) == pytest.approx(math.radians(scn.mission.yaw_to_wind_rate_dps))
+    m.hold_slow_Qp = np.array([0.1, math.tan(math.radians(15.0)) * g])  # nearly along y: a small correcting turn
+    assert abs(m._yaw_rate()) < math.radians(scn.mission.yaw_to_wind_rate_dps)
+    m.hold_slow_Qp = np.array([math.tan(math.radians(5.0)) * g, 0.0])  # below the threshold: no turn
+    assert m._yaw_rate() == 0.0
+    m.phase = Phase.RENDEZVOUS
+    m.hold_slow_Qp = np.array([math.tan(math.radians(15.0)) * g, 0.0])
+    assert m._yaw_rate() == 0.0
+    assert Mission(Scenario())._yaw_rate() == 0.0  # off by default
+    # a turn keeps the integrator and the lean fixed in E
+    m.phase = Phase.TRACK
+    n0 = dataclasses.replace(nav(1.0), yaw_rad=0.0)
+    m._follow_yaw(n0)
+    m.relative.pid.seed(np.array([1.0, 0.0]))
+    m._follow_yaw(dataclasses.replace(n0, stamp_ns=2 * NS, yaw_rad=math.pi / 2))  # turned left by 90 deg
+    assert m.relative.pid.integral == pytest.approx(np.array([0.0, -1.0]), abs=1e-12)
+    assert m.hold_slow_Qp == pytest.approx(np.array([0.0, -math.tan(math.radians(15.0)) * g]), abs=1e-12)
+
+
+def test_low_over_the_deck_in_acquisition_the_thrust_squares_up_to_the_deck():
+    """A tag lost low reverts to B near the deck: the thrust is held within the flare's cone there too, not only in
+    the descent (a deck that rises to the vehicle meets its feet square)."""
+    m = Mission(Scenario())
+    m.phase, m.started = Phase.ACQUIRE, True
+    m.phase_start_ns = NS
+    m.hold_ns = NS
+    low = nav(1.0, p_q=(100.0, 0.0, 0.1), p_s=(110.0, 0.0, 0.0), v_s=(0.0, 0.0, 0.0), yaw=0.0)  # 0.1 m over the deck, 10 m off
+    cmd = m.update(NS, low).command
+    tilt = math.degrees(math.acos(math.cos(cmd.roll_rad) * math.cos(cmd.pitch_rad)))
+    assert tilt <= m.cfg_mission.touchdown_max_tilt_deg + 0.5
+    high = Mission(Scenario())
+    high.phase, high.started, high.phase_start_ns = Phase.ACQUIRE, True, NS
+    cmd = high.update(NS, nav(1.0, p_q=(100.0, 0.0, 3.0), p_s=(110.0, 0.0, 0.0), v_s=(0.0, 0.0, 0.0), yaw=0.0)).command
+    assert math.degrees(math.acos(math.cos(cmd.roll_rad) * math.cos(cmd.pitch_rad))) > high.cfg_mission.touchdown_max_tilt_deg + 3.0
