@@ -601,10 +601,18 @@ class Mission:
         a_z = self.altitude.update(height, climb, self.height_d_m, climb_d, dt)
         if self.lost_ns is not None and height < 2.0 * m.final_descent_height_m:
             low_backoff = True  # the tag lost near the deck: holding on the coast is not safe, climb
-        if low_backoff:
+        # reverted to B after a loss near the deck: climb away on the vehicle's own vertical velocity to the low hold's
+        # height (the GPS height does not see the deck's heave), the thrust squared up to the deck meanwhile
+        climbing_away = (
+            self.phase == Phase.ACQUIRE
+            and self.low_hold_until_ns is not None
+            and self.lost_height_m < 2.0 * m.final_descent_height_m
+            and height < self.height_d_m
+        )
+        if low_backoff or climbing_away:
             a_z = LOW_BACKOFF_GAIN * (LOW_BACKOFF_CLIMB_MPS - float(est.v_E_Q[2]))
         # uncommitted this low, in any phase near the deck (the deck came up to it, or a loss reverted to B down here)
-        low = self.phase != Phase.RENDEZVOUS and height < LOW_CONE_FRACTION * m.final_descent_height_m
+        low = climbing_away or (self.phase != Phase.RENDEZVOUS and height < LOW_CONE_FRACTION * m.final_descent_height_m)
         if (self.committed and height <= m.touchdown_flare_height_m) or low:  # the feet meet a tilting deck: square up to it
             deck_tan, _ = self._deck_ahead(est, self._time_to_contact(height))
             u = self._deck_cone(u, a_z, deck_tan)

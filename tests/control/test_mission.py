@@ -407,3 +407,24 @@ def test_low_over_the_deck_in_acquisition_the_thrust_squares_up_to_the_deck():
     high.phase, high.started, high.phase_start_ns = Phase.ACQUIRE, True, NS
     cmd = high.update(NS, nav(1.0, p_q=(100.0, 0.0, 3.0), p_s=(110.0, 0.0, 0.0), v_s=(0.0, 0.0, 0.0), yaw=0.0)).command
     assert math.degrees(math.acos(math.cos(cmd.roll_rad) * math.cos(cmd.pitch_rad))) > high.cfg_mission.touchdown_max_tilt_deg + 3.0
+
+
+def test_a_tag_lost_near_the_deck_climbs_away_on_the_vehicles_own_vertical_velocity_in_acquisition():
+    """Reverted to B after a loss near the deck (no coast to hold on), the vehicle climbs at 2 m/s on its own vertical
+    velocity to the low hold's height, whatever the GPS height says; a loss high up does not."""
+    hover = Scenario().quadrotor.mass_kg * GRAVITY_MPS2
+    thrusts = []
+    for h in (0.6, 5.0):
+        m = _descending(h)
+        m.update(NS, dataclasses.replace(_nav_deck(1.0, h, 0.0), p_E_Q=np.array([0.0, 0.0, h]), p_E_S=np.zeros(3)))
+        lost = nav(1.05, p_q=(0.0, 0.0, h), p_s=(0.0, 0.0, 0.0), v_s=(0.0, 0.0, 0.0))
+        cov = np.zeros((6, 6))
+        cov[0, 0] = (2 * m.cfg_mission.hold_max_std_m) ** 2  # the coast too uncertain to hold on
+        lost = dataclasses.replace(lost, cov_relative=cov)
+        m.update(lost.stamp_ns, lost)
+        assert m.phase == Phase.ACQUIRE
+        # the GPS height says the vehicle is already at the hold height: only the own-velocity climb pushes on
+        at = dataclasses.replace(lost, stamp_ns=lost.stamp_ns + NS // 10, p_E_Q=np.array([0.0, 0.0, m.height_d_m - 0.05]))
+        thrusts.append(m.update(at.stamp_ns, at).command.thrust_N)
+    assert thrusts[0] > 1.4 * hover  # near the deck: about 3 (1/s) x 2 m/s of climb acceleration
+    assert thrusts[1] < 1.2 * hover
