@@ -5,7 +5,7 @@ log readers use it). ICAO / ISA (ISO 2533) below 11 km, as PX4 computes ``vehicl
 
     p(h) = p0 (1 - L h / T0) ^ (g0 M / (R L)),      h(p) = T0 / L (1 - (p / p0) ^ (R L / (g0 M))),
 
-with ``T0 = 288.15 K``, ``L = 0.0065 K/m``, ``g0 = 9.80665 m/s^2``, ``M = 0.0289644 kg/mol``,
+with ``T0 = 288.15 K``, ``L = 0.0065 K/m``, ``g0`` standard gravity (``shipnav.frames.GRAVITY_MPS2``), ``M = 0.0289644 kg/mol``,
 ``R = 8.31432 J/(mol K)`` and ``p0 = 101325 Pa`` (or a QNH). ``h`` is the pressure altitude, m above
 the level where the pressure is ``p0``; near sea level 1 m of height is about 12 Pa.
 """
@@ -13,6 +13,8 @@ the level where the pressure is ``p0``; near sea level 1 m of height is about 12
 from __future__ import annotations
 
 import math
+
+from shipnav.frames import GRAVITY_MPS2
 
 __all__ = [
     "ISA_LAPSE_RATE_K_PER_M",
@@ -26,10 +28,9 @@ __all__ = [
 ISA_SEA_LEVEL_PRESSURE_PA = 101325.0
 ISA_SEA_LEVEL_TEMPERATURE_K = 288.15
 ISA_LAPSE_RATE_K_PER_M = 0.0065
-_G0 = 9.80665  # standard gravity (shipnav.frames.GRAVITY_MPS2, the same value)
 _M_AIR = 0.0289644  # molar mass of dry air, kg/mol
 _R_GAS = 8.31432  # universal gas constant as ISA takes it, J/(mol K)
-_EXPONENT = _G0 * _M_AIR / (_R_GAS * ISA_LAPSE_RATE_K_PER_M)  # 5.25588
+_EXPONENT = GRAVITY_MPS2 * _M_AIR / (_R_GAS * ISA_LAPSE_RATE_K_PER_M)  # 5.25588
 _H_SCALE = ISA_SEA_LEVEL_TEMPERATURE_K / ISA_LAPSE_RATE_K_PER_M  # 44330.8 m
 
 

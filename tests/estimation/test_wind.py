@@ -11,7 +11,7 @@ from scipy import stats
 
 from shipnav.config import Scenario
 from shipnav.estimation.wind import WindObserver, drag_specific_force
-from shipnav.frames import R_from_euler_zyx, rot_z
+from shipnav.frames import GRAVITY_MPS2, R_from_euler_zyx, rot_z
 from shipnav.records import UNKNOWN_WIND_VAR
 
 NS = 1_000_000_000
@@ -55,7 +55,7 @@ def _fly(
         va_Q = R_true.T @ (v - wind_E)
         f = np.zeros(3)
         f[:2] = drag_specific_force(va_Q[:2], mu[:2], mass_kg) + b_a + rng.normal(0.0, 0.05, 2)
-        f[2] = 9.81
+        f[2] = GRAVITY_MPS2
         R_rep = rot_z(heading_bias_rad) @ R_true
         if attitude_std_rad > 0.0:
             R_rep = R_rep @ R_from_euler_zyx(*rng.normal(0.0, attitude_std_rad, 2), 0.0)

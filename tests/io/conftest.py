@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shipnav.frames import Transform, so3_exp
+from shipnav.frames import GRAVITY_MPS2, Transform, so3_exp
 from shipnav.records import (
     AttitudeCommand,
     BaroPressure,
@@ -176,7 +176,7 @@ def imu_msg(
     *,
     q_xyzw=(0.0, 0.0, 0.0, 1.0),
     gyro=(0.0, 0.0, 0.0),
-    accel=(0.0, 0.0, 9.80665),
+    accel=(0.0, 0.0, GRAVITY_MPS2),
     no_orientation=False,
     frame="imu_link",
 ):

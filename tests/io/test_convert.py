@@ -11,6 +11,7 @@ from rosbags.typesys import get_types_from_msg
 
 from shipnav.cli import build_parser, main
 from shipnav.errors import ConfigError
+from shipnav.frames import GRAVITY_MPS2
 from shipnav.io.logs import open_log
 from shipnav.io.mcap_log import log_info
 from shipnav.io.topic_maps import PRESETS, load_topic_map
@@ -65,7 +66,7 @@ def _px4_bag(bags, tmp_path: Path) -> Path:
                 )
             )
         gyro = np.array([0.1, 0.2, 0.3], dtype=np.float32)
-        acc = np.array([0.0, 0.0, -9.81], dtype=np.float32)  # FRD: gravity reads up = -z
+        acc = np.array([0.0, 0.0, -GRAVITY_MPS2], dtype=np.float32)  # FRD: gravity reads up = -z
         msgs.append(
             ("/fmu/out/sensor_combined", "px4_msgs/msg/SensorCombined", t + 1, T["px4_msgs/msg/SensorCombined"](t // 1000, gyro, 4000, acc))
         )
@@ -92,7 +93,7 @@ def test_px4_dds_bag_through_the_preset(bags, tmp_path: Path) -> None:
     fixes = [r for r in records if isinstance(r, GpsFix)]
     assert (len(imus), len(fixes)) == (100, 9)
     np.testing.assert_allclose(imus[0].gyro_Q_radps, [0.1, -0.2, -0.3], rtol=1e-6)  # FRD -> FLU
-    np.testing.assert_allclose(imus[0].specific_force_Q_mps2, [0.0, 0.0, 9.81], rtol=1e-6)
+    np.testing.assert_allclose(imus[0].specific_force_Q_mps2, [0.0, 0.0, GRAVITY_MPS2], rtol=1e-6)
     yaw_enu = math.atan2(imus[0].R_E_Q_reported[1, 0], imus[0].R_E_Q_reported[0, 0])
     assert yaw_enu == pytest.approx(math.pi / 2 - 0.3, abs=1e-6)  # NED yaw 0.3 = ENU yaw pi/2 - 0.3
     assert fixes[0].lat_deg == 43.5 and fixes[0].cov_enu_m2[0, 0] == pytest.approx(2.25)
@@ -110,7 +111,7 @@ def test_convert_px4_bag_copies_its_own_types_and_writes_standard_ones(bags, tmp
     assert types["/gps/fix"] == ("sensor_msgs/msg/NavSatFix", 9)
     assert info.metadata["shipnav/run"]["input_complete"] == "true"
     with open_log(out) as again:
-        assert next(again.records(topics=["/imu/data"])).specific_force_Q_mps2[2] == pytest.approx(9.81, rel=1e-6)
+        assert next(again.records(topics=["/imu/data"])).specific_force_Q_mps2[2] == pytest.approx(GRAVITY_MPS2, rel=1e-6)
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "rosbag2-sqlite3"])

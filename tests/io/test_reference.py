@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shipnav.errors import LogError
-from shipnav.frames import Transform
+from shipnav.frames import GRAVITY_MPS2, Transform
 from shipnav.io.mcap_log import LogWriter
 from shipnav.io.reference import reference_track
 from shipnav.records import QuadTruth
@@ -56,7 +56,7 @@ def test_check_reference_of_a_ros_log_wants_odometry(tmp_path):
     log = tmp_path / "run.mcap"
     with LogWriter(log) as w:
         w.write(QuadTruth(0, Transform.from_euler_zyx(0.0, 0.0, 0.0, np.zeros(3)), np.zeros(3), np.zeros(3)))
-        w.write(ImuSample(0, np.zeros(3), np.array([0.0, 0.0, 9.81]), np.eye(3)))
+        w.write(ImuSample(0, np.zeros(3), np.array([0.0, 0.0, GRAVITY_MPS2]), np.eye(3)))
     assert check_reference(log, "/truth/quad") == "/truth/quad"
     with pytest.raises(
         LogError,

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from shipnav.cli import main
+from shipnav.frames import GRAVITY_MPS2
 from shipnav.io.logs import open_log
 from shipnav.io.mcap_log import read_records
 from shipnav.records import TargetBearing, TargetPosition
@@ -99,7 +100,7 @@ def test_estimate_counts_the_targets_it_does_not_fuse(tmp_path: Path, capsys: py
     from shipnav.records import EstimatorEvent, NavEstimate
 
     us = 1_000_000
-    imu = [(us + k * 10_000, 0.0, 0.0, 0.0, 0.0, 0.0, -9.80665) for k in range(600)]  # FRD: gravity reads -z up
+    imu = [(us + k * 10_000, 0.0, 0.0, 0.0, 0.0, 0.0, -GRAVITY_MPS2) for k in range(600)]  # FRD: gravity reads -z up
     att = [(us + k * 20_000, 1.0, 0.0, 0.0, 0.0) for k in range(300)]
     gps = [(us + k * 200_000, 434_000_000, -800_000_000, 100_000, 0.5, 0.8, 3) for k in range(30)]
     target = [(us + k * 100_000, True, 2.0, 1.0, 5.0, 0.04, 0.09) for k in range(60)]
