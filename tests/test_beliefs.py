@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -165,6 +166,30 @@ def test_controllers_and_estimators_do_not_import_the_truth_models(package: str)
         for p in (PACKAGE / package).rglob("*.py")
     }
     assert {p: m for p, m in offenders.items() if m} == {}
+
+
+def test_io_does_not_import_vision() -> None:
+    offenders = {
+        str(p.relative_to(PACKAGE)): m for p in (PACKAGE / "io").rglob("*.py") for m in _imports(p) if m.startswith("shipnav.vision")
+    }
+    assert offenders == {}
+
+
+def test_gravity_is_written_once() -> None:
+    """The standard gravity's value appears once in the package, the tests and the analysis scripts: its definition."""
+    root = PACKAGE.parent
+    hits = [
+        f"{p.relative_to(root)}:{n}"
+        for folder in ("shipnav", "tests", "analysis")
+        for p in (root / folder).rglob("*.py")
+        for n, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+        if re.search(r"9\.81(?!\d)|9\.80665", line)
+    ]
+    assert hits == ["shipnav/frames.py:" + str(_gravity_line(root / "shipnav" / "frames.py"))]
+
+
+def _gravity_line(frames: Path) -> int:
+    return next(n for n, line in enumerate(frames.read_text(encoding="utf-8").splitlines(), 1) if line.startswith("GRAVITY_MPS2 ="))
 
 
 def _small_log(path: Path) -> None:
