@@ -601,12 +601,13 @@ class Mission:
         a_z = self.altitude.update(height, climb, self.height_d_m, climb_d, dt)
         if self.lost_ns is not None and height < 2.0 * m.final_descent_height_m:
             low_backoff = True  # the tag lost near the deck: holding on the coast is not safe, climb
-        # reverted to B after a loss near the deck: climb away on the vehicle's own vertical velocity to the low hold's
-        # height (the GPS height does not see the deck's heave), the thrust squared up to the deck meanwhile
+        # reverted to B after a loss below the low hold's least height (the heaving deck's reach): climb away on the
+        # vehicle's own vertical velocity to the low hold's height (the GPS height does not see the deck's heave), the
+        # thrust squared up to the deck meanwhile
         climbing_away = (
             self.phase == Phase.ACQUIRE
             and self.low_hold_until_ns is not None
-            and self.lost_height_m < 2.0 * m.final_descent_height_m
+            and self.lost_height_m < 2.0 * m.final_descent_height_m + m.hold_climb_m
             and height < self.height_d_m
         )
         if low_backoff or climbing_away:

@@ -410,11 +410,12 @@ def test_low_over_the_deck_in_acquisition_the_thrust_squares_up_to_the_deck():
 
 
 def test_a_tag_lost_near_the_deck_climbs_away_on_the_vehicles_own_vertical_velocity_in_acquisition():
-    """Reverted to B after a loss near the deck (no coast to hold on), the vehicle climbs at 2 m/s on its own vertical
-    velocity to the low hold's height, whatever the GPS height says; a loss high up does not."""
+    """Reverted to B after a loss near the deck (below the low hold's least height, within the heaving deck's reach),
+    the vehicle climbs at 2 m/s on its own vertical velocity to the low hold's height, whatever the GPS height says; a
+    loss high up does not."""
     hover = Scenario().quadrotor.mass_kg * GRAVITY_MPS2
     thrusts = []
-    for h in (0.6, 5.0):
+    for h in (1.2, 5.0):
         m = _descending(h)
         m.update(NS, dataclasses.replace(_nav_deck(1.0, h, 0.0), p_E_Q=np.array([0.0, 0.0, h]), p_E_S=np.zeros(3)))
         lost = nav(1.05, p_q=(0.0, 0.0, h), p_s=(0.0, 0.0, 0.0), v_s=(0.0, 0.0, 0.0))

@@ -87,3 +87,13 @@ def test_the_integrator_hands_the_wind_over_to_the_feedforward():
     assert m.inertial.pid.integral[0] == pytest.approx(0.0)  # gave up its -0.5, not the whole -0.667
     assert after == pytest.approx(before - (wind_part - 0.5))
     assert m.inertial.pid.integral[1] == pytest.approx(0.2)
+
+
+def test_the_wind_is_judged_by_its_std_given_the_heading_where_reported():
+    """The ekf's wind: unsure in E (its heading bias unknown), sure given its heading, which the controllers rotate by:
+    used. Without the given-heading covariance the same wind is not used."""
+    m = _mission()
+    unsure_in_E = _nav(1.0, wind_std=3.0)
+    assert np.all(m.wind_E(unsure_in_E) == 0.0)
+    sure_given_heading = dataclasses.replace(unsure_in_E, cov_wind_given_heading=np.eye(3) * 0.3**2)
+    np.testing.assert_allclose(m.wind_E(sure_given_heading), [5.0, 0.0])

@@ -1,0 +1,22 @@
+"""Closed loop in sea state 4 with 10 m/s of gusty wind: the ekf lands near the pad centre, gently and square."""
+
+from __future__ import annotations
+
+import pytest
+
+from shipnav.io.scenario import load_scenario
+from shipnav.sim.runner import run_mission
+
+
+@pytest.mark.slow
+def test_ekf_lands_in_rough_near_the_centre_within_the_limits():
+    """`rough` seed 0: it timed out before the flare's drift was aimed (the vehicle drifted 1.2 m off the pad in a
+    0.5 m flare and met no deck); now it lands within 0.2 m, inside the crash limits with margin."""
+    scn = load_scenario("rough")
+    result = run_mission(scn, estimator="ekf", seed=0)
+    assert result.outcome == "landed"
+    c = result.contact
+    assert c is not None
+    assert c.horizontal_error_m < 0.2
+    assert c.vertical_speed_mps < 0.7
+    assert c.tilt_deg < scn.touchdown.max_tilt_deg
