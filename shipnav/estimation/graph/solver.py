@@ -96,6 +96,10 @@ class FixedLagSolver:
         self.quantum_s = quantum_s
         self.smoother = gtsam.IncrementalFixedLagSmoother(lag_s + quantum_s, params)
         self.lag_s = lag_s
+        # A Python reference to ISAM2's own linearisation point, held for the solver's life: gtsam hands that Values to
+        # each CustomFactor's Python error function, and pybind11 copies an object it has no Python wrapper for (all
+        # ~500 variables of the window, at every call). With this wrapper alive it passes the object itself.
+        self.theta = self.smoother.getISAM2().getLinearizationPoint()
 
     def update(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, stamps_s: dict[int, float]) -> SmootherEstimate:
         """Add the factors and values (each key with its stamp, s) and update; the estimate after it."""
