@@ -82,7 +82,7 @@ class BaroUnit:
 
     def _start_chain(self, builder: GraphBuilder, k: int, a0: float) -> None:
         p = builder.pending
-        p.values.insert(A(k), a0)
+        p.values.insert(A(k), c=a0)  # by keyword: the double overload is the last of ~46
         p.stamps_s[A(k)] = builder.t_s(builder.kf_stamp(k))
         p.graph.add(gtsam.PriorFactorDouble(A(k), a0, gtsam.noiseModel.Isotropic.Sigma(1, OFFSET_PRIOR_STD_M)))
         self.chain_k = k
@@ -93,7 +93,7 @@ class BaroUnit:
             return
         previous = builder.estimate_values if builder.estimate_values.exists(A(k0)) else builder.pending.values
         p = builder.pending
-        p.values.insert(A(k1), previous.atDouble(A(k0)))
+        p.values.insert(A(k1), c=previous.atDouble(A(k0)))
         p.stamps_s[A(k1)] = builder.t_s(builder.kf_stamp(k1))
         p.graph.add(
             gtsam.BetweenFactorDouble(A(k0), A(k1), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, max(math.sqrt(self.walk_psd * dt), 1e-6)))

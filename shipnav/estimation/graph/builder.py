@@ -42,7 +42,7 @@ from shipnav.estimation.graph.ship import ShipMotion
 from shipnav.estimation.graph.solver import FixedLagSolver, SmootherError
 from shipnav.estimation.graph.state import NS, KeyframeState, PadLever, insert_state, keys_of, state_from_values
 from shipnav.estimation.graph.tag import TagMeasurement, TagRecord, TagUnit, tag_factor
-from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z
+from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, yaw_from_R
 from shipnav.records import BaroPressure, EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
 
 __all__ = ["GraphBuilder", "PendingFactors"]
@@ -484,13 +484,34 @@ class GraphBuilder:
         self.initialize_at(self.last_imu.stamp_ns, (state, prior), fresh=False)
 
     # ------------------------------------------------------------------ output
+    def _propagated(self) -> tuple[KeyframeState, gtsam.NavState] | None:
+        """The latest keyframe and the quadrotor's state at the last IMU sample, predicted from it with the IMU since."""
+        st = self.latest
+        if st is None or self.pim is None:
+            return None
+        return st, self.pim.predict(gtsam.NavState(st.T_E_Q, st.v_E_Q), st.imu_bias)
+
+    def velocity_estimate(self) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+        """What the wind observer reads of :meth:`nav_estimate` (which costs ten times as much), the same numbers: the
+        quadrotor's velocity and its covariance (``cov_quad[3:, 3:]``: the marginal's ``v`` block, which it maps one to
+        one), the yaw, and the heading bias's variance."""
+        latest = self._propagated()
+        if latest is None:
+            return None
+        st, nav = latest
+        yaw = yaw_from_R(nav.pose().rotation().matrix())
+        v_E_Q = np.asarray(nav.velocity(), dtype=float)
+        if st.cov is None:
+            return v_E_Q, np.zeros((3, 3)), yaw, 0.0
+        return v_E_Q, st.cov[6:9, 6:9].copy(), yaw, float(st.cov[21, 21])
+
     def nav_estimate(self, stamp_ns: int, st: KeyframeState | None = None) -> NavEstimate | None:
         """The estimate at ``stamp_ns``: the latest keyframe propagated with the IMU (quadrotor) and the twist (ship)."""
         if st is None:
-            st = self.latest
-            if st is None or self.pim is None:
+            latest = self._propagated()
+            if latest is None:
                 return None
-            nav = self.pim.predict(gtsam.NavState(st.T_E_Q, st.v_E_Q), st.imu_bias)
+            st, nav = latest
             t_nav_ns = self.last_imu.stamp_ns if self.last_imu is not None else st.stamp_ns
             t_nav_ns = max(t_nav_ns, st.stamp_ns)
             # extrapolate the last bit (estimate asked a little after the last IMU sample) at constant velocity

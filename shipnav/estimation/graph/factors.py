@@ -31,6 +31,7 @@ derivatives in ``tests/estimation/graph/test_factors.py``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import gtsam
@@ -205,13 +206,7 @@ def deck_tilt_factor(
     pose_key: int, twist0_key: int, twist1_key: int, omega0: np.ndarray, zeta: np.ndarray, dt: float, noise: gtsam.noiseModel.Base
 ) -> gtsam.CustomFactor:
     """Factor of :func:`deck_tilt_error` on ``(pose_key: Pose3 at k, twist0_key, twist1_key: Vector6 at k, k + 1)``."""
-    omega0 = np.asarray(omega0, dtype=float).copy()
-    zeta = np.asarray(zeta, dtype=float).copy()
-    # deck_tilt_error's arithmetic, with what does not depend on the values computed once
-    k_tau = omega0**2 * dt
-    k_col = k_tau[:, None]
-    damp = 2.0 * zeta * omega0 * dt
-    _, H0, H1 = deck_tilt_error(gtsam.Pose3(), np.zeros(6), np.zeros(6), omega0, zeta, dt)[1]
+    k_tau, k_col, damp, H0, H1 = _deck_tilt_constants(tuple(np.asarray(omega0, dtype=float)), tuple(np.asarray(zeta, dtype=float)), dt)
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
         keys = this.keys()
@@ -225,6 +220,20 @@ def deck_tilt_factor(
         return e
 
     return gtsam.CustomFactor(noise, [pose_key, twist0_key, twist1_key], error)
+
+
+@functools.lru_cache(maxsize=8)
+def _deck_tilt_constants(omega0: tuple[float, ...], zeta: tuple[float, ...], dt: float) -> tuple:
+    """What :func:`deck_tilt_factor`'s arithmetic (:func:`deck_tilt_error`'s) takes from the oscillators alone, computed
+    once per ``(omega0, zeta, dt)`` (each keyframe interval asks for the same): ``k_tau``, it as a column, the damping
+    term and the Jacobians wrt the two twists (read-only)."""
+    w0, z = np.array(omega0), np.array(zeta)
+    k_tau = w0**2 * dt
+    _, H0, H1 = deck_tilt_error(gtsam.Pose3(), np.zeros(6), np.zeros(6), w0, z, dt)[1]
+    for a in (k_tau, H0, H1):
+        a.flags.writeable = False
+    k_col = k_tau[:, None]
+    return k_tau, k_col, 2.0 * z * w0 * dt, H0, H1
 
 
 def heave_oscillator_factor(

@@ -39,11 +39,12 @@ class GraphWind:
         obs = self.observer
         if not obs.add_imu(record.stamp_ns, record.specific_force_Q_mps2, record.R_E_Q_reported):
             return
-        est = builder.nav_estimate(record.stamp_ns)
+        est = builder.velocity_estimate()
         if est is None:
             return
-        b = math.remainder(yaw_from_R(record.R_E_Q_reported) - est.yaw_rad, math.tau)  # the reported yaw less the estimated true one
-        obs.update(record.stamp_ns, est.v_E_Q, est.cov_quad[3:, 3:], b, est.heading_bias_var_rad2)
+        v_E_Q, cov_v, yaw, heading_var = est
+        b = math.remainder(yaw_from_R(record.R_E_Q_reported) - yaw, math.tau)  # the reported yaw less the estimated true one
+        obs.update(record.stamp_ns, v_E_Q, cov_v, b, heading_var)
         if self.keep_history and obs.initialised:
             self.history_ns.append(record.stamp_ns)
             self.history.append(obs.wind_at(record.stamp_ns))

@@ -101,17 +101,18 @@ def state_from_values(values: gtsam.Values, k: int, stamp_ns: int, lever: PadLev
 
 def insert_state(values: gtsam.Values, st: KeyframeState, lever: PadLever, *, update: bool = False) -> None:
     """Put a keyframe's variables into ``values`` (``update=True``: overwrite existing ones)."""
+    # by keyword: gtsam's insert / update have ~46 overloads, tried in turn (a bias or a double is near the end: 40 us)
     put = values.update if update else values.insert
     k = st.k
     T_E_P, twist_P = lever.point(st.T_E_M, st.twist_M)
-    put(X(k), st.T_E_Q)
-    put(V(k), np.asarray(st.v_E_Q, dtype=float))
-    put(B(k), st.imu_bias)
-    put(S(k), T_E_P)
-    put(W(k), twist_P)
-    put(G(k), np.asarray(st.gps_bias_quad, dtype=float))
-    put(H(k), np.asarray(st.gps_bias_ship, dtype=float))
-    put(Y(k), float(st.heading_bias))
+    put(X(k), pose3=st.T_E_Q)
+    put(V(k), vector=np.asarray(st.v_E_Q, dtype=float))
+    put(B(k), constant_bias=st.imu_bias)
+    put(S(k), pose3=T_E_P)
+    put(W(k), vector=twist_P)
+    put(G(k), vector=np.asarray(st.gps_bias_quad, dtype=float))
+    put(H(k), vector=np.asarray(st.gps_bias_ship, dtype=float))
+    put(Y(k), c=float(st.heading_bias))
 
 
 def keys_of(k: int) -> list[int]:

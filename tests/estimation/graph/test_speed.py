@@ -6,7 +6,11 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
+from shipnav.estimation.base import create_estimator
 from shipnav.estimation.graph.solver import FixedLagSolver
+from shipnav.records import ImuSample
+
+from .conftest import make_run, synthetic_scenario
 
 
 def test_custom_factors_see_the_smoothers_own_values_not_a_copy() -> None:
@@ -29,3 +33,23 @@ def test_custom_factors_see_the_smoothers_own_values_not_a_copy() -> None:
     solver.update(graph, values, {X(k): 0.1 * k for k in range(3)})
     assert seen and all(seen)
     assert solver.theta.size() == 3
+
+
+def test_the_wind_observers_reading_is_the_estimates() -> None:
+    """``velocity_estimate`` (what the wind observer reads at each of its updates) gives the numbers of ``nav_estimate``."""
+    sc = synthetic_scenario()
+    run = make_run(sc, seed=2, duration_s=4.0)
+    est = create_estimator("fgo", sc)
+    checked = 0
+    for rec in run.records:
+        est.process(rec)
+        if isinstance(rec, ImuSample) and rec.stamp_ns % 50_000_000 == 0:
+            light, full = est.builder.velocity_estimate(), est.builder.nav_estimate(rec.stamp_ns)
+            assert (light is None) == (full is None)
+            if light is None:
+                continue
+            v_E_Q, cov_v, yaw, heading_var = light
+            assert np.array_equal(v_E_Q, full.v_E_Q) and np.array_equal(cov_v, full.cov_quad[3:, 3:])
+            assert yaw == full.yaw_rad and heading_var == full.heading_bias_var_rad2
+            checked += int(heading_var > 0.0)
+    assert checked > 20
