@@ -644,14 +644,14 @@ class FgoConfig(Section):
         length=2,
     )
     deck_heave_period_s: float = param(
-        0.0,
+        7.5,
         "natural period, s, of a damped-oscillator prior on the deck point's heave velocity (factors.heave_oscillator_factor), "
         "in place of the mean-0 heave-rate prior (ship_heave_rate_std_mps); 0 = off",
         ge=0.0,
     )
-    deck_heave_damping: float = param(0.3, "damping ratio of that oscillator ([ship.deck] damping_ratio of heave)", ge=0.0)
+    deck_heave_damping: float = param(0.2, "damping ratio of that oscillator", ge=0.0)
     deck_heave_rate_psd: float = param(
-        0.15,
+        0.2,
         "power spectral density of the heave oscillator's forcing, (m/s)^2/s^3; a stationary heave-rate std s needs 4 zeta w0^3 s^2",
         gt=0.0,
     )
@@ -662,7 +662,7 @@ class FgoConfig(Section):
         length=3,
     )
     ship_linear_accel_psd: Vec3 = param(
-        (1e-5, 1e-5, 0.03),
+        (1e-5, 1e-5, 1.0),
         "WNOA power spectral density of the deck point P's body acceleration (x, y, z), m^2/s^3; stiff horizontally, "
         "since P follows the ship's smooth track (a ship that changes speed needs more)",
         gt=0.0,

@@ -452,6 +452,9 @@ class GraphBuilder:
             if not math.isfinite(speed) or speed > self.cfg.max_speed_mps:
                 raise SmootherError(f"divergence: estimated speed {speed:.1f} m/s > {self.cfg.max_speed_mps} m/s")
             st.cov = self.lever.cov_to_pad(self.solver.covariance([X(k), V(k), S(k), W(k), Y(k)]))
+            if self.ship.heave is not None and k > self.segment_k and self.estimate_values.exists(W(k - 1)):
+                prev = state_from_values(self.estimate_values, k - 1, self.kf_stamp(k - 1), self.lever)
+                st.a_deck_mps2 = (st.v_deck_mps - prev.v_deck_mps) / (self.dt_ns / NS)  # the rate of the heave rate
         except SmootherError as exc:
             self._recover(stamp_ns, str(exc))
             return

@@ -78,7 +78,8 @@ def nav_estimate(
     The deck's motion (``deck_model``): the pad's vertical velocity ``(R_E_M v_M)_z``, its angular velocity
     ``R_Qp_M omega_M``, and with the tilt oscillators ``(omega0, zeta)`` on, the angular acceleration they predict,
     ``alpha = -omega0^2 tau - 2 zeta omega0 omega`` about the pad's x and y axes (the tilt ``tau`` of
-    :func:`~shipnav.estimation.graph.factors.deck_tilt_error`); the vertical acceleration is 0 (the constant-twist model)."""
+    :func:`~shipnav.estimation.graph.factors.deck_tilt_error`); the vertical acceleration is the keyframe's
+    ``a_deck_mps2`` (the heave oscillator's, 0 without it: the constant-twist model)."""
     dt_ship = (stamp_ns - st.stamp_ns) / NS
     T_E_M = st.T_E_M.compose(gtsam.Pose3.Expmap(st.twist_M * dt_ship))
     R_E_M = T_E_M.rotation().matrix()
@@ -126,6 +127,7 @@ def nav_estimate(
         inertial_valid=True,
         deck_model=True,
         v_deck_mps=float(v_E_M[2]),
+        a_deck_mps2=float(st.a_deck_mps2),
         omega_Qp_M=R_Qp_M @ omega_M,
         alpha_Qp_M=R_Qp_M @ alpha_M,
         cov_deck=cov_deck,

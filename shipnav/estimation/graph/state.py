@@ -48,6 +48,12 @@ class KeyframeState:
     gps_bias_ship: np.ndarray
     heading_bias: float
     cov: np.ndarray | None = None  # joint marginal of [x, v, s, w, y] (22x22), tangent coordinates
+    a_deck_mps2: float = 0.0  # the pad's vertical acceleration (up) the heave oscillator carries into this keyframe, m/s^2
+
+    @property
+    def v_deck_mps(self) -> float:
+        """The pad's vertical velocity (up, E), m/s."""
+        return float((self.T_E_M.rotation().matrix() @ self.twist_M[3:])[2])
 
 
 class PadLever:
