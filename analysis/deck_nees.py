@@ -1,8 +1,8 @@
-"""The ``ekf``'s relative height over a heaving deck: its errors against the truth and their NEES, measured and coasting.
+"""An estimator's relative height over a heaving deck: its errors against the truth and their NEES, measured and coasting.
 
-Usage: ``python analysis/deck_nees.py LOG.mcap [LOG ...] [--set KEY=VALUE ...] [--below 3.0]``.
+Usage: ``python analysis/deck_nees.py LOG.mcap [LOG ...] [--estimator ekf|fgo] [--set KEY=VALUE ...] [--below 3.0]``.
 
-Runs the ``ekf`` once over each log's measurements with the log's recorded scenario (``--set``
+Runs the estimator (``ekf`` by default) once over each log's measurements with the log's recorded scenario (``--set``
 overrides it, e.g. ``estimator.ekf.deck_heave_period_s=0`` for the filter without its heave
 model) and samples its estimate every 0.1 s while it reports the relative estimate valid and the
 pad is less than ``--below`` metres below the vehicle. Each sample is "measured" (the height's
@@ -33,8 +33,8 @@ NS = 1_000_000_000
 MEASURED_STD_M = 0.03
 
 
-def _samples(path: Path, overrides: list[str], below_m: float) -> list[tuple[bool, float, float, float, float]]:
-    """``(coasting, dz, dvz, var_z, var_vz)`` of the ekf's relative height and climb rate, every 0.1 s."""
+def _samples(path: Path, overrides: list[str], below_m: float, estimator: str = "ekf") -> list[tuple[bool, float, float, float, float]]:
+    """``(coasting, dz, dvz, var_z, var_vz)`` of the estimator's relative height and climb rate, every 0.1 s."""
     with LogReader(path) as reader:
         records = list(reader.records())
         scenario = scenario_of(reader)
@@ -50,7 +50,7 @@ def _samples(path: Path, overrides: list[str], below_m: float) -> list[tuple[boo
             query.append(t)
             last = t
     out = []
-    for t, est in zip(query, replay(create_estimator("ekf", scenario), meas, query), strict=True):
+    for t, est in zip(query, replay(create_estimator(estimator, scenario), meas, query), strict=True):
         if est is None or not est.relative_valid or -est.p_Qp_M[2] > below_m:
             continue
         q, s = quad[t], ship[t]
@@ -66,16 +66,17 @@ def main() -> None:
     ap.add_argument("logs", nargs="+", type=Path)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override (TOML value)")
     ap.add_argument("--below", type=float, default=3.0, help="only while the pad is less than this far below, m")
+    ap.add_argument("--estimator", default="ekf", help="estimator to replay (default ekf)")
     args = ap.parse_args()
     rows = []
     for path in args.logs:
         try:
-            rows += _samples(path, args.set, args.below)
+            rows += _samples(path, args.set, args.below, args.estimator)
         except ShipnavError as exc:
             ap.error(str(exc))
     stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     print(f"commit {_commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {stamp}")
-    print(f"{len(args.logs)} logs, overrides: {' '.join(args.set) or 'none'}")
+    print(f"{len(args.logs)} logs, {args.estimator}, overrides: {' '.join(args.set) or 'none'}")
     a = np.array(rows, dtype=float).reshape(-1, 5)
     for name, coasting in (("measured", False), ("coasting", True)):
         b = a[a[:, 0] == float(coasting)]

@@ -62,7 +62,7 @@ def test_fgo_tracks_relative_position_and_heading_bias(nominal) -> None:
 
 @pytest.mark.slow
 def test_fgo_with_the_heave_oscillator(nominal) -> None:
-    """``deck_heave_period_s > 0`` (off by default: it costs update time) tracks as well as the nominal graph."""
+    """Another heave period (6 s, the synthetic deck's, against the default 7.5 s) tracks as well as the nominal graph."""
     sc, run, _, rows = nominal
     heave = _run_online(create_estimator("fgo", apply_override(sc, "estimator.fgo.deck_heave_period_s", 6.0)), run)
     late, nominal_late = heave[heave[:, 0] > 20.0], rows[rows[:, 0] > 20.0]
