@@ -30,7 +30,8 @@ While a tag is not seen in B, the set-point spirals out around the ship estimate
 short wait (a search pattern): an Archimedean spiral whose radius grows by
 ``search_radius_m`` per turn, flown at the ground speed of a ``search_radius_m`` circle in
 ``search_period_s``. The GPS-only relative position is metres off (two GPS biases), so a
-fixed circle could miss the pad for good.
+fixed circle could miss the pad for good. A retry after an abort without a sighting takes the
+spiral up where the last search left it, so each retry searches further out.
 """
 
 from __future__ import annotations
@@ -143,6 +144,7 @@ class Mission:
         if old == Phase.RENDEZVOUS and phase != Phase.RENDEZVOUS:
             self.inertial.pid.seed(self.rendezvous.integral_E() if seeding else np.zeros(2))
         if old not in stage_c and phase in stage_c:
+            self.search_theta = 0.0  # the pad is found: a later search starts around it anew
             I_r = Rbar(est.yaw_rad) @ self.inertial.pid.integral if seeding else np.zeros(2)
             self.relative.pid.seed(I_r)
             self.relative_inertial.pid.seed(self.inertial.pid.integral if seeding else np.zeros(2))
@@ -158,7 +160,6 @@ class Mission:
             self.committed = False
         if phase == Phase.ACQUIRE and old != Phase.ACQUIRE:
             self.height_d_m = self.cfg_mission.acquisition_altitude_m
-            self.search_theta = 0.0
             self.low_hold_until_ns = None
             if old in stage_c and self.lost_ns is not None:  # the coast gave out: hold low on the pad's last fix first
                 self.low_hold_until_ns = self.lost_ns + int(self.cfg_mission.tag_loss_hold_s * NS)

@@ -209,6 +209,21 @@ def test_search_spirals_out_at_a_constant_ground_speed():
     np.testing.assert_allclose(speeds, speed, rtol=0.02)  # the radial drift adds < 2%
 
 
+def test_a_retry_searches_further_out_and_a_sighting_restarts_the_spiral():
+    m = Mission(Scenario())
+    est = _nav_deck(0.0, 10.0, 0.0)
+    m._switch(0, Phase.ACQUIRE, est)
+    for _ in range(200):
+        m._search_step(0.1)
+    searched = m.search_theta
+    m._switch(NS, Phase.ABORT, est)
+    m._switch(2 * NS, Phase.ACQUIRE, est, "retry 1")
+    assert m.search_theta == searched  # not the same circle again
+    m._switch(3 * NS, Phase.TRACK, est)
+    m._switch(4 * NS, Phase.ACQUIRE, est)
+    assert m.search_theta == 0.0
+
+
 def test_the_pad_is_held_where_the_camera_looks_against_the_lean():
     m = Mission(Scenario())
     m.hold_slow_Qp = np.array([0.0, 2.0])  # wind from +y: the vehicle leans into it, the camera looks towards -y
