@@ -7,7 +7,13 @@ import math
 import gtsam
 import numpy as np
 
-__all__ = ["FixedLagSolver", "SmootherError", "SmootherEstimate", "first_line"]
+__all__ = ["WILDFIRE_THRESHOLD", "FixedLagSolver", "SmootherError", "SmootherEstimate", "first_line"]
+
+
+WILDFIRE_THRESHOLD = 0.01
+"""ISAM2's back-substitution stops below a clique whose separator's update changed by less than this (rad, m, m/s; gtsam's
+default 0.001): the older keyframes' estimates may then lag their solution by about that much, the latest keyframe's
+never (it is re-eliminated at every update)."""
 
 
 class SmootherError(RuntimeError):
@@ -90,6 +96,9 @@ class FixedLagSolver:
     ) -> None:
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")
+        gauss_newton = gtsam.ISAM2GaussNewtonParams()
+        gauss_newton.setWildfireThreshold(WILDFIRE_THRESHOLD)
+        params.setOptimizationParams(gauss_newton)
         params.setRelinearizeThreshold(_threshold_map(relinearize_threshold, relinearize_threshold_m))
         params.relinearizeSkip = relinearize_skip
         params.findUnusedFactorSlots = True

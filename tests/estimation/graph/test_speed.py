@@ -7,7 +7,7 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from shipnav.estimation.base import create_estimator
-from shipnav.estimation.graph.solver import FixedLagSolver
+from shipnav.estimation.graph.solver import WILDFIRE_THRESHOLD, FixedLagSolver
 from shipnav.records import ImuSample
 
 from .conftest import make_run, synthetic_scenario
@@ -53,3 +53,27 @@ def test_the_wind_observers_reading_is_the_estimates() -> None:
             assert yaw == full.yaw_rad and heading_var == full.heading_bias_var_rad2
             checked += int(heading_var > 0.0)
     assert checked > 20
+
+
+def test_the_wildfire_threshold_leaves_the_latest_keyframe_exact() -> None:
+    """With ISAM2's back-substitution cut at ``WILDFIRE_THRESHOLD`` the latest keyframe is the full solution's (it is
+    re-eliminated at every update), and the window's older keyframes lag it by no more than about the threshold."""
+    sc = synthetic_scenario()
+    run = make_run(sc, seed=2, duration_s=6.0)
+    est = create_estimator("fgo", sc)
+    worst_latest, worst_older = 0.0, 0.0
+    for rec in run.records:
+        est.process(rec)
+        b = est.builder
+        if isinstance(rec, ImuSample) and b.initialized and b.k_latest % 10 == 0 and b.estimate_values.exists(X(b.k_latest)):
+            best = b.solver.smoother.getISAM2().calculateBestEstimate()
+            for k in range(b.k_latest, max(b.k_latest - 20, -1), -1):
+                if not best.exists(X(k)):
+                    break
+                d = float(np.max(np.abs(gtsam.Pose3.Logmap(best.atPose3(X(k)).between(b.estimate_values.atPose3(X(k)))))))
+                if k == b.k_latest:
+                    worst_latest = max(worst_latest, d)
+                else:
+                    worst_older = max(worst_older, d)
+    assert worst_latest < 1e-9
+    assert worst_older < 5 * WILDFIRE_THRESHOLD
