@@ -40,7 +40,17 @@ from shipnav.estimation.graph.noise import GraphNoise, deck_point_M_m, sigmas
 from shipnav.estimation.graph.output import nav_estimate
 from shipnav.estimation.graph.ship import ShipMotion
 from shipnav.estimation.graph.solver import FixedLagSolver, SmootherError
-from shipnav.estimation.graph.state import NS, KeyframeState, PadLever, insert_state, keys_of, state_from_values
+from shipnav.estimation.graph.state import (
+    COV_V,
+    COV_Y,
+    NS,
+    KeyframeState,
+    PadLever,
+    insert_state,
+    keys_of,
+    pad_climb_rate,
+    state_from_values,
+)
 from shipnav.estimation.graph.tag import TagMeasurement, TagRecord, TagUnit, tag_factor
 from shipnav.frames import Datum, Transform, geodetic_to_enu, rot_z, yaw_from_R
 from shipnav.records import BaroPressure, EstimatorEvent, GpsFix, GpsSource, ImuSample, NavEstimate, Record, TagDetections
@@ -453,8 +463,8 @@ class GraphBuilder:
                 raise SmootherError(f"divergence: estimated speed {speed:.1f} m/s > {self.cfg.max_speed_mps} m/s")
             st.cov = self.lever.cov_to_pad(self.solver.covariance([X(k), V(k), S(k), W(k), Y(k)]))
             if self.ship.heave is not None and k > self.segment_k and self.estimate_values.exists(W(k - 1)):
-                prev = state_from_values(self.estimate_values, k - 1, self.kf_stamp(k - 1), self.lever)
-                st.a_deck_mps2 = (st.v_deck_mps - prev.v_deck_mps) / (self.dt_ns / NS)  # the rate of the heave rate
+                prev = self.lever.pad(self.estimate_values.atPose3(S(k - 1)), self.estimate_values.atVector(W(k - 1)))
+                st.a_deck_mps2 = (st.v_deck_mps - pad_climb_rate(*prev)) / (self.dt_ns / NS)  # the rate of the heave rate
         except SmootherError as exc:
             self._recover(stamp_ns, str(exc))
             return
@@ -506,7 +516,7 @@ class GraphBuilder:
         v_E_Q = np.asarray(nav.velocity(), dtype=float)
         if st.cov is None:
             return v_E_Q, np.zeros((3, 3)), yaw, 0.0
-        return v_E_Q, st.cov[6:9, 6:9].copy(), yaw, float(st.cov[21, 21])
+        return v_E_Q, st.cov[COV_V, COV_V].copy(), yaw, float(st.cov[COV_Y, COV_Y])
 
     def nav_estimate(self, stamp_ns: int, st: KeyframeState | None = None) -> NavEstimate | None:
         """The estimate at ``stamp_ns``: the latest keyframe propagated with the IMU (quadrotor) and the twist (ship)."""

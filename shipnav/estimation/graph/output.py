@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import gtsam
 import numpy as np
 
-from shipnav.estimation.graph.state import NS, KeyframeState
+from shipnav.estimation.graph.state import COV_Y, NS, KeyframeState
 from shipnav.estimation.wind import WindObserver
 from shipnav.frames import rot_z, skew, yaw_from_R
 from shipnav.records import ImuSample, NavEstimate, Record
@@ -123,7 +123,7 @@ def nav_estimate(
         cov_quad=cov_quad,
         cov_ship=cov_ship,
         cov_relative=cov_rel,
-        heading_bias_var_rad2=float(st.cov[21, 21]) if st.cov is not None else 0.0,
+        heading_bias_var_rad2=float(st.cov[COV_Y, COV_Y]) if st.cov is not None else 0.0,
         R_Qp_M=R_Qp_M,
         inertial_valid=True,
         deck_model=True,

@@ -28,9 +28,29 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, G, H, S, V, W, X, Y
 
-__all__ = ["NS", "KeyframeState", "PadLever", "insert_state", "keys_of", "state_from_values"]
+__all__ = [
+    "COV_S",
+    "COV_V",
+    "COV_W",
+    "COV_Y",
+    "NS",
+    "KeyframeState",
+    "PadLever",
+    "insert_state",
+    "keys_of",
+    "pad_climb_rate",
+    "state_from_values",
+]
 
 NS = 1_000_000_000
+
+# The layout of KeyframeState.cov, the joint marginal of [x (6), v (3), s (6), w (6), y (1)] in tangent coordinates
+COV_V, COV_S, COV_W, COV_Y = slice(6, 9), slice(9, 15), slice(15, 21), 21
+
+
+def pad_climb_rate(T_E_M: gtsam.Pose3, twist_M: np.ndarray) -> float:
+    """The pad's vertical velocity (up, E), m/s, from its pose and body twist ``[omega, v]``."""
+    return float((T_E_M.rotation().matrix() @ twist_M[3:])[2])
 
 
 @dataclass(slots=True)
@@ -53,7 +73,7 @@ class KeyframeState:
     @property
     def v_deck_mps(self) -> float:
         """The pad's vertical velocity (up, E), m/s."""
-        return float((self.T_E_M.rotation().matrix() @ self.twist_M[3:])[2])
+        return pad_climb_rate(self.T_E_M, self.twist_M)
 
 
 class PadLever:
@@ -74,8 +94,8 @@ class PadLever:
         self.A = self.T_M_P.AdjointMap()  # P tangent / twist -> M
         self.A_inv = self.T_P_M.AdjointMap()
         self._T_cov = np.eye(22)  # [x, v, s, w, y]: s and w map by A
-        self._T_cov[9:15, 9:15] = self.A
-        self._T_cov[15:21, 15:21] = self.A
+        self._T_cov[COV_S, COV_S] = self.A
+        self._T_cov[COV_W, COV_W] = self.A
 
     def pad(self, T_E_P: gtsam.Pose3, twist_P: np.ndarray) -> tuple[gtsam.Pose3, np.ndarray]:
         return T_E_P.compose(self.T_P_M), self.A @ np.asarray(twist_P, dtype=float)
