@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import provenance
+
 SN = f"{sys.executable} -m shipnav.cli"
 PY = sys.executable
 TOML = "printf '{}' > s.toml; "
@@ -88,17 +90,10 @@ CASES: list[tuple[str, str, str]] = [
 SETUP_FILES = {"in.mcap", "s.toml", "f", "d", "big.png", "g.jpg", "g.png", "i.png", "a", "b", "t"}
 
 
-def _git(*args: str) -> str:
-    try:
-        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "?"
-
-
 def _header() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return (
-        f"commit {_git('rev-parse', '--short', 'HEAD')}, {platform.node()} ({os.cpu_count()} cores, load {load:.1f}), "
+        f"commit {provenance.commit()}, {platform.node()} ({os.cpu_count()} cores, load {load:.1f}), "
         f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC"
     )
 
@@ -128,7 +123,7 @@ def main() -> None:
         root = Path(tmp)
         log = root / "in.mcap"
         _run(f"{SN} simulate --scenario calm --seed 1 --duration 20 -o {log}", root, env, 600)
-        against = f"; shipnav from {args.base}" if args.base else f"; shipnav from commit {_git('rev-parse', '--short', 'HEAD')}"
+        against = f"; shipnav from {args.base}" if args.base else f"; shipnav from commit {provenance.commit()}"
         print(f"# bad inputs: cases of {_header()}{against}\n")
         print("| class | case | exit | traceback | last line of stderr | left behind | s |")
         print("|---|---|---|---|---|---|---|")

@@ -26,12 +26,12 @@ import argparse
 import datetime
 import os
 import platform
-import subprocess
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+import provenance
 
 from shipnav.estimation.base import create_estimator
 from shipnav.evaluation.offline import run_estimator_over_log
@@ -224,21 +224,10 @@ runs, more under load. Targets and the studies behind the defaults: [design.md](
 """
 
 
-def _commit() -> str:
-    """The checkout's commit (short hash), marked dirty when files differ from it."""
-    root = Path(__file__).resolve().parents[1]
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + (" (with uncommitted changes)" if dirty.strip() else "")
-
-
 def page(table: str, quick: bool) -> str:
     """The performance page: the table, stamped with commit, machine and date."""
     date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    stamp = f"Commit {_commit()}, {date}, {platform.node() or 'unknown host'} ({platform.machine()}, {platform.system()})"
+    stamp = f"Commit {provenance.commit()}, {date}, {platform.node() or 'unknown host'} ({platform.machine()}, {platform.system()})"
     return PAGE_HEAD + f"\n{stamp}{' (--quick)' if quick else ''}.\n\n" + table
 
 

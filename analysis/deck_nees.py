@@ -15,12 +15,10 @@ their mean NEES (1 dof each: 1 is consistent, above it overconfident). The truth
 from __future__ import annotations
 
 import argparse
-import datetime
-import platform
 from pathlib import Path
 
 import numpy as np
-from wind_table import _commit  # the commit line of the printed figures (this folder's scripts)
+import provenance
 
 from shipnav.errors import ShipnavError
 from shipnav.estimation.base import create_estimator
@@ -74,8 +72,7 @@ def main() -> None:
             rows += _samples(path, args.set, args.below, args.estimator)
         except ShipnavError as exc:
             ap.error(str(exc))
-    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"commit {_commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {stamp}")
+    print(provenance.stamp())
     print(f"{len(args.logs)} logs, {args.estimator}, overrides: {' '.join(args.set) or 'none'}")
     a = np.array(rows, dtype=float).reshape(-1, 5)
     for name, coasting in (("measured", False), ("coasting", True)):

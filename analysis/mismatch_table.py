@@ -13,11 +13,11 @@ the sweeps ran on when it is not the checkout's.
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import platform
-import subprocess
 from pathlib import Path
+
+import provenance
 
 CELLS = (
     "matched",
@@ -94,9 +94,9 @@ def main() -> None:
     ap.add_argument("root", type=Path, help="folder holding the study's sweeps")
     ap.add_argument("--commit", help="the commit the sweeps ran on (default: this checkout's)")
     args = ap.parse_args()
-    commit = args.commit or subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"Printed by `python analysis/mismatch_table.py` on {platform.node()} ({platform.machine()}), {stamp}; sweeps run at {commit}.")
+    commit = args.commit or provenance.commit()
+    where = f"{platform.node()} ({platform.machine()}), {provenance.now_utc()}"
+    print(f"Printed by `python analysis/mismatch_table.py` on {where}; sweeps run at {commit}.")
     print()
     print("\n".join(table(args.root)))
 

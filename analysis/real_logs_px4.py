@@ -16,9 +16,6 @@ Usage: ``python analysis/real_logs_px4.py [--data ../shared/data/px4] [--out out
 from __future__ import annotations
 
 import argparse
-import datetime
-import platform
-import subprocess
 from pathlib import Path
 
 import matplotlib
@@ -65,12 +62,9 @@ def _errors(t: np.ndarray, p: np.ndarray, ref: tuple[np.ndarray, np.ndarray]) ->
 
 
 def _stamp() -> str:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
-    now = datetime.datetime.now(datetime.UTC)
-    return f"commit {commit}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {now:%Y-%m-%d %H:%M} UTC"
+    import provenance  # this folder's sibling module
+
+    return provenance.stamp()
 
 
 def main() -> None:

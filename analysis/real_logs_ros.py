@@ -16,9 +16,6 @@ Usage: ``python analysis/real_logs_ros.py [--bag ../shared/data/ros1/test2.bag] 
 from __future__ import annotations
 
 import argparse
-import datetime
-import platform
-import subprocess
 from pathlib import Path
 
 import gtsam
@@ -68,11 +65,9 @@ def propagate(imus: list[ImuSample], window_s: float | None, params: gtsam.Prein
 
 
 def _stamp() -> str:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
-    return f"commit {commit}, {platform.node()} ({platform.machine()}), {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC"
+    import provenance  # this folder's sibling module (imported here: the tests load this script by its path)
+
+    return provenance.stamp()
 
 
 def main() -> None:

@@ -14,13 +14,11 @@ printed with the table.
 from __future__ import annotations
 
 import argparse
-import datetime
-import platform
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import provenance
 
 from shipnav.io.images import read_image
 from shipnav.vision.detect import DetectorOptions, get_detector
@@ -89,12 +87,7 @@ def main() -> int:
     for label, options in SETTINGS:
         r = evaluate(args.folder, options)
         print(f"| {label} | {r['found']} of {r['expected']} | {r['wrong']} | {r['max_corner_px']:.2f} px |")
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = "unknown"
-    date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
-    print(f"\nCommit {commit or 'unknown'}, {date}, {platform.node()} ({platform.machine()}).")
+    print(f"\n{provenance.stamp()}.")
     return 0
 
 

@@ -13,11 +13,9 @@ with the commit, machine and date.
 from __future__ import annotations
 
 import argparse
-import datetime
-import platform
 
 import numpy as np
-import wind_table
+import provenance
 
 from shipnav.beliefs import belief_view
 from shipnav.control.mission import Mission
@@ -78,8 +76,7 @@ def main() -> int:
     parser.add_argument("--gust", default="0.5,1,1.5,2,3", help="comma list of gust_std_mps values")
     args = parser.parse_args()
     gusts = [float(g) for g in args.gust.split(",")]
-    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"commit {wind_table._commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {now}")
+    print(provenance.stamp())
     print()
     print("| flight | " + " | ".join(f"gust {g:g} m/s: RMS E / N (m/s)" for g in gusts) + " |")
     print("| --- |" + " --- |" * len(gusts))

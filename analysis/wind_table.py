@@ -14,24 +14,15 @@ on. The sweep command of each row is in docs/wind.md beside it.
 
 from __future__ import annotations
 
-import datetime
 import json
-import platform
-import subprocess
 import sys
 from pathlib import Path
+
+import provenance
 
 from shipnav.evaluation.metrics import aggregate_phase_rms, percentiles
 
 OUTCOMES = ("landed", "crashed", "timeout", "aborted", "missed")
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=Path(__file__).parent)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def groups(directory: Path) -> list[tuple[tuple[str, str, str], list[dict]]]:
@@ -80,8 +71,7 @@ def main(argv: list[str]) -> int:
     if not argv:
         print(__doc__.strip().splitlines()[2], file=sys.stderr)
         return 2
-    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"commit {_commit()}, {platform.node()} ({platform.machine()}, {platform.python_version()}), {now}")
+    print(provenance.stamp())
     print()
     print(
         "| sweep | scenario | estimator | runs | landed / crashed / timeout / aborted / missed | touchdown error p95 (m) "
