@@ -2,7 +2,7 @@
 
 Usage: python analysis/wind_observer_fit.py SCENARIO:SEED [SCENARIO:SEED ...] [--gust 0.5,1,1.5,2,3]
 
-Each flight is the mission flown on the `truth` oracle; beside it, one
+Each flight is the mission flown on the `truth` oracle (`run_mission`); over its records, one
 `shipnav.estimation.wind.WindObserver` per gust scale (`[estimator.wind] gust_std_mps`) is fed the
 IMU with the true ground velocity (std 0.1 m/s assumed) and the true heading bias (so that
 only the observer's own model is measured, not an estimator's velocity or heading). Printed: the
@@ -18,54 +18,49 @@ import numpy as np
 import provenance
 
 from shipnav.beliefs import belief_view
-from shipnav.control.mission import Mission
-from shipnav.estimation.base import create_estimator
 from shipnav.estimation.wind import WindObserver
-from shipnav.frames import GRAVITY_MPS2
 from shipnav.io.scenario import load_scenario
 from shipnav.metrics_core import wind_rms
 from shipnav.overrides import apply_override
-from shipnav.records import AttitudeCommand, ImuSample, QuadTruth, SensorBiasTruth, WindTruth
-from shipnav.sim.world import World
+from shipnav.records import ImuSample, QuadTruth, SensorBiasTruth, WindTruth
+from shipnav.sim.runner import run_mission
 
 NS = 1_000_000_000
 
 
+class _Records:
+    """What ``run_mission`` writes to its log, kept in memory in order."""
+
+    def __init__(self) -> None:
+        self.records: list = []
+
+    def write(self, record, *, topic: str | None = None) -> None:
+        self.records.append(record)
+
+    def write_static_tf(self, stamp_ns: int, T_Q_C) -> None:
+        pass
+
+
 def fly(scenario_name: str, seed: int, gusts: list[float]) -> dict[float, dict[str, float | None]]:
     scn = load_scenario(scenario_name)
-    world = World(scn, seed)
-    oracle = create_estimator("truth", scn)
-    mission = Mission(scn)
+    flight = _Records()
+    run_mission(scn, estimator="truth", seed=seed, log=flight)
     observers = {g: WindObserver(belief_view(apply_override(scn, "estimator.wind.gust_std_mps", g)), estimate_heading=False) for g in gusts}
     series: dict[float, tuple[list, list, list, list]] = {g: ([], [], [], []) for g in gusts}
-    command = AttitudeCommand(0, 0.0, 0.0, 0.0, scn.vehicle.mass_kg * GRAVITY_MPS2)
-    quad = wind = bias = None
-    tick = round(NS / scn.control.relative_rate_hz)
-    t = 0
-    while t < scn.scenario.duration_s * NS:
-        t += tick
-        for r in world.step(command, t):
-            oracle.process(r)
-            if isinstance(r, QuadTruth):
-                quad = r
-            elif isinstance(r, WindTruth):
-                wind = r
-            elif isinstance(r, SensorBiasTruth):
-                bias = r
-            elif isinstance(r, ImuSample) and quad is not None and bias is not None:
-                for obs in observers.values():
-                    if obs.add_imu(r.stamp_ns, r.specific_force_Q_mps2, r.R_E_Q_reported):
-                        obs.update(r.stamp_ns, quad.v_E_Q, np.eye(3) * 0.01, bias.heading_bias_rad, 0.0)
-        if world.contact is not None:
-            break
-        status = mission.update(t, oracle.estimate(t))
-        command = status.command
-        if status.finished is not None:
-            break
-        if wind is not None:
+    quad = bias = None
+    for r in flight.records:
+        if isinstance(r, QuadTruth):
+            quad = r
+        elif isinstance(r, SensorBiasTruth):
+            bias = r
+        elif isinstance(r, ImuSample) and quad is not None and bias is not None:
+            for obs in observers.values():
+                if obs.add_imu(r.stamp_ns, r.specific_force_Q_mps2, r.R_E_Q_reported):
+                    obs.update(r.stamp_ns, quad.v_E_Q, np.eye(3) * 0.01, bias.heading_bias_rad, 0.0)
+        elif isinstance(r, WindTruth):
             for g, obs in observers.items():
-                w, P = obs.wind_at(t)
-                for column, value in zip(series[g], (t / NS, w, P, wind.wind_E_mps), strict=True):
+                w, P = obs.wind_at(r.stamp_ns)
+                for column, value in zip(series[g], (r.stamp_ns / NS, w, P, r.wind_E_mps), strict=True):
                     column.append(value)
     return {g: wind_rms(*(np.array(c) for c in series[g])) for g in gusts}
 
