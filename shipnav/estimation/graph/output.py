@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import gtsam
 import numpy as np
 
-from shipnav.estimation.graph.state import NS, KeyframeState
+from shipnav.estimation.graph.state import COV_Y, NS, KeyframeState
 from shipnav.estimation.wind import WindObserver
 from shipnav.frames import rot_z, skew, yaw_from_R
 from shipnav.records import ImuSample, NavEstimate, Record
@@ -79,7 +79,8 @@ def nav_estimate(
     The deck's motion (``deck_model``): the pad's vertical velocity ``(R_E_M v_M)_z``, its angular velocity
     ``R_Qp_M omega_M``, and with the tilt oscillators ``(omega0, zeta)`` on, the angular acceleration they predict,
     ``alpha = -omega0^2 tau - 2 zeta omega0 omega`` about the pad's x and y axes (the tilt ``tau`` of
-    :func:`~shipnav.estimation.graph.factors.deck_tilt_error`); the vertical acceleration is 0 (the constant-twist model)."""
+    :func:`~shipnav.estimation.graph.factors.deck_tilt_error`); the vertical acceleration is the keyframe's
+    ``a_deck_mps2`` (the heave oscillator's, 0 without it: the constant-twist model)."""
     dt_ship = (stamp_ns - st.stamp_ns) / NS
     T_E_M = st.T_E_M.compose(gtsam.Pose3.Expmap(st.twist_M * dt_ship))
     R_E_M = T_E_M.rotation().matrix()
@@ -122,11 +123,12 @@ def nav_estimate(
         cov_quad=cov_quad,
         cov_ship=cov_ship,
         cov_relative=cov_rel,
-        heading_bias_var_rad2=float(st.cov[21, 21]) if st.cov is not None else 0.0,
+        heading_bias_var_rad2=float(st.cov[COV_Y, COV_Y]) if st.cov is not None else 0.0,
         R_Qp_M=R_Qp_M,
         inertial_valid=True,
         deck_model=True,
         v_deck_mps=float(v_E_M[2]),
+        a_deck_mps2=float(st.a_deck_mps2),
         omega_Qp_M=R_Qp_M @ omega_M,
         alpha_Qp_M=R_Qp_M @ alpha_M,
         cov_deck=cov_deck,
