@@ -294,12 +294,11 @@ class Mission:
 
     def flare_drift_Qp(self, height: float) -> np.ndarray:
         """Where the pad should be in Qp so that the flare's drift ends over it: in the flare the thrust is held within
-        ``touchdown_max_tilt_deg`` of the deck normal, so a lean beyond that cone gives way and the vehicle accelerates
-        downwind by ``g (tan lean - tan cone)`` until contact: ``d = a t^2 / 2`` over the flare still ahead (from
-        ``min(h, touchdown_flare_height_m)``); the pad is held that far downwind. The lean is the steady one (the
-        wind-holding acceleration over ``lean_filter_s``), not the gust-scale one: a gust's lean over the coming flare
-        is not predicted by the last half second's. Zero when that lean is inside the cone (light wind)."""
-        hold = self.hold_slow_Qp
+        ``touchdown_max_tilt_deg`` of the deck normal, so a lean beyond that cone (the wind-holding acceleration over
+        ``FAST_LEAN_S``) gives way and the vehicle accelerates downwind by ``g (tan lean - tan cone)`` until contact:
+        ``d = a t^2 / 2`` over the flare still ahead (from ``min(h, touchdown_flare_height_m)``); the pad is held that
+        far downwind. Zero when the lean is inside the cone (calm air)."""
+        hold = self.hold_fast_Qp
         norm = float(np.hypot(*hold))
         a_drift = norm - GRAVITY_MPS2 * math.tan(math.radians(self.cfg_mission.touchdown_max_tilt_deg))
         if a_drift <= 0.0:

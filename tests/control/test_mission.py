@@ -366,11 +366,10 @@ def test_the_pad_is_aimed_downwind_by_the_flares_drift_when_the_lean_exceeds_the
     ``g (tan lean - tan cone) t^2 / 2`` over the flare, so the pad is held that far downwind of it; in calm air none."""
     m = _descending(0.5)
     cfg = m.cfg_mission
-    m.hold_slow_Qp = np.array([math.tan(math.radians(5.0)) * GRAVITY_MPS2, 0.0])  # inside the cone
+    m.hold_fast_Qp = np.array([math.tan(math.radians(5.0)) * GRAVITY_MPS2, 0.0])  # inside the cone
     assert np.all(m.flare_drift_Qp(0.5) == 0.0)
     lean = math.radians(20.0)
-    m.hold_slow_Qp = np.array([0.0, math.tan(lean) * GRAVITY_MPS2])  # holding against a wind from +y
-    m.hold_fast_Qp = m.hold_slow_Qp.copy()
+    m.hold_fast_Qp = np.array([0.0, math.tan(lean) * GRAVITY_MPS2])  # holding against a wind from +y
     t_f = (min(0.5, cfg.touchdown_flare_height_m) - Scenario().touchdown.leg_height_m) / cfg.final_descent_rate_mps
     expected = 0.5 * GRAVITY_MPS2 * (math.tan(lean) - math.tan(math.radians(cfg.touchdown_max_tilt_deg))) * t_f**2
     d = m.flare_drift_Qp(0.5)
@@ -379,19 +378,6 @@ def test_the_pad_is_aimed_downwind_by_the_flares_drift_when_the_lean_exceeds_the
     m.update(NS, _nav_deck(1.0, 0.5, -0.2, rel_xy=(0.0, 0.0)))
     assert not m.committed  # over the pad itself is off-centre by the drift: no commit
     m.hold_fast_Qp = np.array([0.0, math.tan(lean) * GRAVITY_MPS2])
-
-
-def test_the_flares_drift_is_aimed_by_the_steady_lean_not_by_a_gust():
-    """A gust-scale lean beyond the cone (over FAST_LEAN_S) with the steady lean (over lean_filter_s) inside it aims
-    no drift: the last half second's gust does not say where the flare's will blow (in `paper`'s 5 m/s of gusty wind
-    the aim jittered by up to 0.09 m in the last second); the steady lean beyond the cone does."""
-    m = _descending(0.5)
-    g = GRAVITY_MPS2
-    m.hold_slow_Qp = np.array([0.0, math.tan(math.radians(6.0)) * g])  # light steady wind
-    m.hold_fast_Qp = np.array([0.0, math.tan(math.radians(16.0)) * g])  # a gust beyond the 11 deg cone
-    assert np.all(m.flare_drift_Qp(0.5) == 0.0)
-    m.hold_slow_Qp, m.hold_fast_Qp = m.hold_fast_Qp, m.hold_slow_Qp  # a steady wind beyond the cone, a lull now
-    assert m.flare_drift_Qp(0.5)[1] < -0.01
 
 
 def test_yaw_to_wind_turns_the_lean_onto_the_wide_axis_and_carries_the_bfi_states():
