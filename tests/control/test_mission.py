@@ -380,6 +380,20 @@ def test_the_pad_is_aimed_downwind_by_the_flares_drift_when_the_lean_exceeds_the
     m.hold_fast_Qp = np.array([0.0, math.tan(lean) * GRAVITY_MPS2])
 
 
+def test_the_flares_drift_is_aimed_by_the_gust_scale_lean_not_the_steady_one():
+    """The flare lasts about 0.4 s and the gusts are correlated over seconds: the lean of the last half second
+    (FAST_LEAN_S) predicts the flare's, the steady one (lean_filter_s) does not. A gust beyond the cone in a light
+    steady wind aims the drift, a lull in a strong steady wind does not (aiming by the steady lean instead crashed
+    `rough` seed 15 and landed 10 of 20 against 12, with `paper` unchanged)."""
+    g = GRAVITY_MPS2
+    m = _descending(0.5)
+    m.hold_slow_Qp = np.array([0.0, math.tan(math.radians(6.0)) * g])  # light steady wind
+    m.hold_fast_Qp = np.array([0.0, math.tan(math.radians(16.0)) * g])  # a gust beyond the 11 deg cone
+    assert m.flare_drift_Qp(0.5)[1] < -0.01  # the pad held downwind (-y) of the vehicle
+    m.hold_slow_Qp, m.hold_fast_Qp = m.hold_fast_Qp, m.hold_slow_Qp  # a strong steady wind, a lull now
+    assert np.all(m.flare_drift_Qp(0.5) == 0.0)
+
+
 def test_yaw_to_wind_turns_the_lean_onto_the_wide_axis_and_carries_the_bfi_states():
     scn = Scenario()
     scn = dataclasses.replace(scn, mission=dataclasses.replace(scn.mission, yaw_to_wind_min_lean_deg=10.0))
