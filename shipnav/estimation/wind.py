@@ -11,7 +11,8 @@ the model of :mod:`shipnav.models.quadrotor`)
 where ``v_E_Q`` is the host estimator's ground velocity, ``W_E = [w_E, w_N, 0]`` the wind
 (air velocity) and ``b_a`` the horizontal accelerometer bias. A small EKF estimates
 ``x = [w_E, w_N, b_a,x, b_a,y]`` and, when the host cannot see the heading bias (``ekf``),
-``b_psi`` too; ``fgo`` hands it its own heading bias and variance instead. The bias is a
+``b_psi`` too; ``fgo`` hands it its own heading bias and variance instead, and its accelerometer
+bias, which is taken off ``f`` (``b_a`` then stands for what is left of it). The bias is a
 *consider* state (Schmidt-Kalman: its gain is zero): it stays at zero and only its covariance,
 and its correlation with the wind, are carried. Estimated, it drifted to 5-10 times its prior
 std in gusty wind, absorbing the part of the mean drag that comes from gusts the wind state
@@ -119,12 +120,17 @@ class WindObserver:
         cov_v: np.ndarray,
         heading_bias_rad: float = 0.0,
         heading_var_rad2: float = 0.0,
+        accel_bias_Q: np.ndarray | None = None,
     ) -> None:
         """Update on the interval's mean specific force, with the host's ground velocity ``v_E_Q`` (3,) and its
-        covariance (3, 3) at ``stamp_ns``; ``heading_bias_rad`` and its variance from a host that estimates it."""
+        covariance (3, 3) at ``stamp_ns``; ``heading_bias_rad`` and its variance from a host that estimates it;
+        ``accel_bias_Q`` (3,): the host's accelerometer bias estimate, taken off the specific force (the consider
+        states then stand for what is left of the bias, still at their prior std)."""
         if self._count == 0:
             return
         f = self._sum / self._count
+        if accel_bias_Q is not None:
+            f = f - np.asarray(accel_bias_Q, dtype=float)[:2]
         n_avg = self._count
         U, _, Vt = np.linalg.svd(self._R_sum)  # the interval's mean attitude (the nearest rotation to the mean matrix)
         R_rep = U @ np.diag([1.0, 1.0, float(np.linalg.det(U @ Vt))]) @ Vt

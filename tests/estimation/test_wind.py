@@ -40,10 +40,12 @@ def _fly(
     hover: bool = False,
     attitude_std_rad: float = 0.0,
     heading_var: float = math.radians(1.0) ** 2,
+    host_accel_bias: np.ndarray | None = None,
 ) -> np.ndarray:
     """Synthetic flight: a ground velocity that wanders over a few m/s, small tilts, a fixed yaw; the specific force of
     the world's drag (``drag_coeff``) with the accelerometer's noise and bias; the observer fed the velocity with
-    ``velocity_std`` of white noise and that covariance. Returns the wind at the end."""
+    ``velocity_std`` of white noise and that covariance; ``host_accel_bias`` (3,): the host's accelerometer bias
+    estimate handed to the update. Returns the wind at the end."""
     mu = np.array([0.04, 0.04, 0.08]) if drag_coeff is None else np.asarray(drag_coeff, dtype=float)
     b_a = np.zeros(2) if accel_bias is None else accel_bias
     yaw = 0.6
@@ -63,9 +65,9 @@ def _fly(
             v_meas = v + rng.normal(0.0, velocity_std, 3)
             cov_v = np.eye(3) * velocity_std**2
             if pass_heading:
-                observer.update(stamp, v_meas, cov_v, heading_bias_rad, heading_var)
+                observer.update(stamp, v_meas, cov_v, heading_bias_rad, heading_var, host_accel_bias)
             else:
-                observer.update(stamp, v_meas, cov_v)
+                observer.update(stamp, v_meas, cov_v, accel_bias_Q=host_accel_bias)
     return observer.wind_at(round(duration_s * NS))[0]
 
 
@@ -122,6 +124,21 @@ def test_more_drag_in_the_world_than_in_the_beliefs_overestimates_the_wind():
     cos = float(w[:2] @ wind[:2] / (np.linalg.norm(w[:2]) * np.linalg.norm(wind[:2])))
     assert ratio == pytest.approx(math.sqrt(1.5), rel=0.05)
     assert cos > 0.995
+
+
+def test_the_hosts_accelerometer_bias_is_taken_off_the_drag():
+    """Hovering in a 2 m/s wind with an accelerometer bias of three times its assumed std (0.06 m/s^2): unknown to
+    the observer it reads as drag, a wind error of about ``b m / (2 mu |v_a|)`` (0.56 m/s); handed the host's
+    estimate of the bias (here off by a tenth), the error is a tenth of that."""
+    wind = np.array([2.0, 0.0, 0.0])
+    bias = np.array([0.06, 0.0])
+    errors = {}
+    for host in (None, np.array([0.054, 0.0, 0.0])):
+        obs = WindObserver(_scenario(gust_std_mps=0.3), estimate_heading=False)
+        w = _fly(obs, np.random.default_rng(3), wind, hover=True, accel_bias=bias, pass_heading=True, host_accel_bias=host)
+        errors[host is None] = float(np.linalg.norm(w[:2] - wind[:2]))
+    assert errors[True] > 0.4, errors
+    assert errors[False] < 0.12, errors
 
 
 @pytest.mark.slow

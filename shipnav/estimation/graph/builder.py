@@ -504,19 +504,20 @@ class GraphBuilder:
             return None
         return st, self.pim.predict(gtsam.NavState(st.T_E_Q, st.v_E_Q), st.imu_bias)
 
-    def velocity_estimate(self) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+    def velocity_estimate(self) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray] | None:
         """What the wind observer reads of :meth:`nav_estimate` (which costs ten times as much), the same numbers: the
         quadrotor's velocity and its covariance (``cov_quad[3:, 3:]``: the marginal's ``v`` block, which it maps one to
-        one), the yaw, and the heading bias's variance."""
+        one), the yaw, the heading bias's variance, and the latest keyframe's accelerometer bias (Q)."""
         latest = self._propagated()
         if latest is None:
             return None
         st, nav = latest
         yaw = yaw_from_R(nav.pose().rotation().matrix())
         v_E_Q = np.asarray(nav.velocity(), dtype=float)
+        accel_bias = np.asarray(st.imu_bias.accelerometer(), dtype=float)
         if st.cov is None:
-            return v_E_Q, np.zeros((3, 3)), yaw, 0.0
-        return v_E_Q, st.cov[COV_V, COV_V].copy(), yaw, float(st.cov[COV_Y, COV_Y])
+            return v_E_Q, np.zeros((3, 3)), yaw, 0.0, accel_bias
+        return v_E_Q, st.cov[COV_V, COV_V].copy(), yaw, float(st.cov[COV_Y, COV_Y]), accel_bias
 
     def nav_estimate(self, stamp_ns: int, st: KeyframeState | None = None) -> NavEstimate | None:
         """The estimate at ``stamp_ns``: the latest keyframe propagated with the IMU (quadrotor) and the twist (ship)."""

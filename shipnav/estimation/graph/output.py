@@ -42,9 +42,9 @@ class GraphWind:
         est = builder.velocity_estimate()
         if est is None:
             return
-        v_E_Q, cov_v, yaw, heading_var = est
+        v_E_Q, cov_v, yaw, heading_var, accel_bias = est
         b = math.remainder(yaw_from_R(record.R_E_Q_reported) - yaw, math.tau)  # the reported yaw less the estimated true one
-        obs.update(record.stamp_ns, v_E_Q, cov_v, b, heading_var)
+        obs.update(record.stamp_ns, v_E_Q, cov_v, b, heading_var, accel_bias)
         if self.keep_history and obs.initialised:
             self.history_ns.append(record.stamp_ns)
             self.history.append(obs.wind_at(record.stamp_ns))

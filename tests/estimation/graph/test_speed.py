@@ -48,7 +48,7 @@ def test_the_wind_observers_reading_is_the_estimates() -> None:
             assert (light is None) == (full is None)
             if light is None:
                 continue
-            v_E_Q, cov_v, yaw, heading_var = light
+            v_E_Q, cov_v, yaw, heading_var, _accel_bias = light
             assert np.array_equal(v_E_Q, full.v_E_Q) and np.array_equal(cov_v, full.cov_quad[3:, 3:])
             assert yaw == full.yaw_rad and heading_var == full.heading_bias_var_rad2
             checked += int(heading_var > 0.0)
