@@ -1,11 +1,12 @@
 """Print the wind observer's RMS error for several gust scales, on flights with perfect inputs (docs/decisions.md).
 
-Usage: python analysis/wind_observer_fit.py SCENARIO:SEED [SCENARIO:SEED ...] [--gust 0.5,1,1.5,2,3]
+Usage: python analysis/wind_observer_fit.py SCENARIO:SEED [SCENARIO:SEED ...] [--gust 0.5,1,1.5,2,3] [--accel-bias]
 
 Each flight is the mission flown on the `truth` oracle (`run_mission`); over its records, one
 `shipnav.estimation.wind.WindObserver` per gust scale (`[estimator.wind] gust_std_mps`) is fed the
 IMU with the true ground velocity (std 0.1 m/s assumed) and the true heading bias (so that
-only the observer's own model is measured, not an estimator's velocity or heading). Printed: the
+only the observer's own model is measured, not an estimator's velocity or heading); with `--accel-bias` also the
+true accelerometer bias (as `fgo` hands its estimate). Printed: the
 wind RMS per horizontal axis of E from 20 s after the start (`shipnav.metrics_core.wind_rms`),
 with the commit, machine and date.
 """
@@ -41,7 +42,7 @@ class _Records:
         pass
 
 
-def fly(scenario_name: str, seed: int, gusts: list[float]) -> dict[float, dict[str, float | None]]:
+def fly(scenario_name: str, seed: int, gusts: list[float], accel_bias: bool = False) -> dict[float, dict[str, float | None]]:
     scn = load_scenario(scenario_name)
     flight = _Records()
     run_mission(scn, estimator="truth", seed=seed, log=flight)
@@ -56,7 +57,9 @@ def fly(scenario_name: str, seed: int, gusts: list[float]) -> dict[float, dict[s
         elif isinstance(r, ImuSample) and quad is not None and bias is not None:
             for obs in observers.values():
                 if obs.add_imu(r.stamp_ns, r.specific_force_Q_mps2, r.R_E_Q_reported):
-                    obs.update(r.stamp_ns, quad.v_E_Q, np.eye(3) * 0.01, bias.heading_bias_rad, 0.0)
+                    obs.update(
+                        r.stamp_ns, quad.v_E_Q, np.eye(3) * 0.01, bias.heading_bias_rad, 0.0, bias.accel_bias_Q_mps2 if accel_bias else None
+                    )
         elif isinstance(r, WindTruth):
             for g, obs in observers.items():
                 w, P = obs.wind_at(r.stamp_ns)
@@ -69,6 +72,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("flights", nargs="+", help="SCENARIO:SEED")
     parser.add_argument("--gust", default="0.5,1,1.5,2,3", help="comma list of gust_std_mps values")
+    parser.add_argument("--accel-bias", action="store_true", help="hand the observer the true accelerometer bias too")
     args = parser.parse_args()
     gusts = [float(g) for g in args.gust.split(",")]
     print(provenance.stamp())
@@ -77,7 +81,7 @@ def main() -> int:
     print("| --- |" + " --- |" * len(gusts))
     for flight in args.flights:
         name, seed = flight.split(":")
-        res = fly(name, int(seed), gusts)
+        res = fly(name, int(seed), gusts, args.accel_bias)
         print(f"| {flight} | " + " | ".join(f"{res[g]['east']:.2f} / {res[g]['north']:.2f}" for g in gusts) + " |", flush=True)
     return 0
 
