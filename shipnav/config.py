@@ -453,7 +453,7 @@ class MissionConfig(Section):
         0.7, "wave off a committed descent above 0.3 m when the closing speed on the deck exceeds this", gt=0.0
     )
     touchdown_flare_height_m: float = param(
-        0.25,
+        0.35,
         "below this height above the deck the committed descent's tilt is held inside touchdown_max_tilt_deg of the deck normal",
         ge=0.0,
     )
