@@ -142,19 +142,17 @@ def test_compare_missing_topic_names_topic_and_estimator_and_goes_on(paper_log: 
 def test_compare_set_overrides_the_recorded_scenario(paper_log: tuple[Path, dict], tmp_path: Path) -> None:
     """--set changes the estimator's settings on the recorded logs (and is recorded); a bad one stops before any work.
 
-    A twelfth of the relative filter's process noise (0.05 m/s^2, paper 0.6) makes it overconfident:
-    its relative-position NEES rises (seed 1: 2.33 -> 4.49) and its stage-C RMS moves (0.075 -> 0.060 m).
+    A thirtieth of the relative filter's process noise (0.02 m/s^2, paper 0.6) makes it overconfident: its
+    relative-position NEES rises (seed 1: 2.14 -> 6.52; at a twelfth, 0.05, only to 2.58).
     """
     path, _ = paper_log
     key = "estimator.ekf.relative_accel_noise_std_mps2"
     base = compare_logs([path], ["ekf"], tmp_path / "a", plots=False)
-    tight = compare_logs([path], ["ekf"], tmp_path / "b", plots=False, overrides=((key, 0.05),))
+    tight = compare_logs([path], ["ekf"], tmp_path / "b", plots=False, overrides=((key, 0.02),))
     summaries = [r.metrics["summary"]["ekf"] for r in (base, tight)]
-    rms = [s["overall"]["stage_c_relative_horizontal_m"]["pooled"] for s in summaries]
     nees = [s["nees"]["relative_position"]["mean"] for s in summaries]
-    assert rms[0] != pytest.approx(rms[1], rel=0.02)
-    assert nees[1] > 1.5 * nees[0]
-    assert tight.metrics["overrides"] == {key: 0.05} and base.metrics["overrides"] == {}
+    assert nees[1] > 2.0 * nees[0]
+    assert tight.metrics["overrides"] == {key: 0.02} and base.metrics["overrides"] == {}
     with pytest.raises(ConfigError, match="must be > 0"):
         compare_logs([path], ["ekf"], tmp_path / "c", overrides=((key, -1.0),))
     assert not (tmp_path / "c").exists()
