@@ -24,7 +24,7 @@ def test_ekf_lands_in_rough_near_the_centre_within_the_limits():
 
 @pytest.mark.slow
 def test_ekf_squares_up_in_time_in_a_head_wind():
-    """`wind_ahead` seed 4 (sea state 4, 10 m/s off the bow) lands inside the tilt limit: with the flare from 0.25 m the
+    """`wind_ahead` seed 4 (sea state 4, a steady 9 m/s from ahead) lands inside the tilt limit: with the flare from 0.25 m the
     vehicle had a third of a second to give up its 15-20 deg lean and touched down at 15.8 deg, a crash."""
     scn = load_scenario("wind_ahead")
     result = run_mission(scn, estimator="ekf", seed=4)
